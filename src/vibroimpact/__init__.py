@@ -1,0 +1,9 @@
+"""vibroimpact: a pinned-pinned Euler-Bernoulli beam striking a rigid stop, simulated fast and
+with certified event location, and swept over parameters into xarray/netCDF datasets."""
+
+__version__ = "0.1.0"
+
+from .scene import Scene, load_scene  # noqa: E402
+from .simulate import simulate  # noqa: E402
+
+__all__ = ["Scene", "load_scene", "simulate", "__version__"]
