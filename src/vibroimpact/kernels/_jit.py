@@ -1,0 +1,10 @@
+"""The one decorator every compiled kernel uses.
+
+``cache=True`` so a second process loads machine code from disk instead of compiling;
+``fastmath`` off because event location relies on IEEE semantics; ``error_model="numpy"``
+so a division by zero yields inf/nan (turned into a status code) instead of raising.
+"""
+
+from numba import njit
+
+kernel = njit(cache=True, fastmath=False, nogil=True, error_model="numpy")

@@ -1,0 +1,152 @@
+"""Closed-form flight of the damped, harmonically forced modal oscillators (Eq. 8).
+
+Each mode obeys  eta'' + 2 a eta' + omega^2 eta = b sin(Omega t),  a = zeta omega.
+With mu = -a + i omega_d the impulse response is g(tau) = Im-free form
+(e^{mu tau} - e^{conj(mu) tau}) / (2 i omega_d), and the Duhamel integral of the forcing is
+written through
+
+    J(lam, h) = int_0^h e^{lam (h - s)} e^{i Omega s} ds = h e^{i Omega h} phi1((lam - i Omega) h),
+
+with phi1(z) = (e^z - 1)/z evaluated by its Taylor series for small |z|.  At resonance
+(lam = i Omega) this is simply h e^{i Omega h}: there is no 1/(omega^2 - Omega^2) anywhere, so
+exact resonance, near resonance and vanishing damping are all evaluated to rounding error.
+The forcing phase e^{i Omega t0} is taken from the absolute segment start time, never
+accumulated, so long horizons keep the phase.
+"""
+
+import math
+
+import numpy as np
+
+from ._jit import kernel
+
+PHI1_SERIES_RADIUS = 0.25  # |z| below which phi1 uses its Taylor series (13 terms: < 3e-18)
+
+
+@kernel
+def _phi1_series(z):
+    """(e^z - 1)/z for small complex z, Horner form of sum z^k/(k+1)!."""
+    acc = 1.0 + 0.0j
+    for k in range(13, 0, -1):
+        acc = 1.0 + acc * z / (k + 1)
+    return acc
+
+
+@kernel
+def _duhamel_j(lam, e_lam_h, e_iwh, i_omega, inv_d, dist, h):
+    """J(lam, h) = (e^{lam h} - e^{i Omega h}) inv_d, inv_d = 1/(lam - i Omega), dist = |lam - i Omega|.
+
+    Uses h e^{i Omega h} phi1((lam - i Omega) h) when that argument is small, so it stays
+    exact as lam -> i Omega (resonance).
+    """
+    if dist * h < PHI1_SERIES_RADIUS:
+        return h * e_iwh * _phi1_series((lam - i_omega) * h)
+    return (e_lam_h - e_iwh) * inv_d
+
+
+@kernel
+def flight_model(omega, decay, omega_d, b, forcing_omega, forced):
+    """Bundle the per-scene constants of the flight into one tuple (built once per run).
+
+    Adds, for lam = mu and conj(mu), mu = -a + i omega_d, the Duhamel constants
+    1/(lam - i Omega) and |lam - i Omega| (inverse 0 where lam = i Omega exactly).
+    """
+    n = decay.shape[0]
+    inv1 = np.zeros(n, dtype=np.complex128)
+    inv2 = np.zeros(n, dtype=np.complex128)
+    dist1 = np.zeros(n)
+    dist2 = np.zeros(n)
+    for j in range(n):
+        d1 = complex(-decay[j], omega_d[j] - forcing_omega)
+        d2 = complex(-decay[j], -omega_d[j] - forcing_omega)
+        dist1[j] = abs(d1)
+        dist2[j] = abs(d2)
+        if d1 != 0.0:
+            inv1[j] = 1.0 / d1
+        if d2 != 0.0:
+            inv2[j] = 1.0 / d2
+    return (omega, decay, omega_d, b, forcing_omega, forced, inv1, inv2, dist1, dist2)
+
+
+@kernel
+def forcing_phase(forcing_omega, t0):
+    """e^{i Omega t0} from the absolute time (never accumulated)."""
+    return complex(math.cos(forcing_omega * t0), math.sin(forcing_omega * t0))
+
+
+@kernel
+def _h_sinc(wd, h):
+    """sin(wd h)/wd, stable for wd h -> 0 (near-critical damping, tiny steps)."""
+    x = wd * h
+    if abs(x) < 1e-4:
+        return h * (1.0 - x * x / 6.0)
+    return math.sin(x) / wd
+
+
+@kernel
+def flight_state(h, ph0, eta0, deta0, fm, eta_out, deta_out):
+    """Modal state at t0 + h from (eta0, deta0) at t0; writes eta_out, deta_out.
+
+    ``ph0`` = forcing_phase(Omega, t0), ``fm`` = flight_model(...).  Without forcing
+    (``forced`` False) no forcing term is computed.
+    """
+    omega, decay, omega_d, b, forcing_omega, forced, inv1, inv2, dist1, dist2 = fm
+    n = omega.shape[0]
+    if forced:
+        e_iwh = complex(math.cos(forcing_omega * h), math.sin(forcing_omega * h))
+        i_omega = 1j * forcing_omega
+    for j in range(n):
+        a = decay[j]
+        wd = omega_d[j]
+        x = wd * h
+        c = math.cos(x)
+        s = math.sin(x)
+        e = math.exp(-a * h) if a > 0.0 else 1.0
+        s_over = _h_sinc(wd, h)
+        e0 = eta0[j]
+        v0 = deta0[j]
+        eta_out[j] = e * (e0 * (c + a * s_over) + v0 * s_over)
+        deta_out[j] = e * (v0 * (c - a * s_over) - e0 * omega[j] * omega[j] * s_over)
+        if forced and b[j] != 0.0:
+            mu = complex(-a, wd)
+            mub = complex(-a, -wd)
+            j1 = _duhamel_j(mu, complex(e * c, e * s), e_iwh, i_omega, inv1[j], dist1[j], h)
+            j2 = _duhamel_j(mub, complex(e * c, -e * s), e_iwh, i_omega, inv2[j], dist2[j], h)
+            half_inv = -0.5j / wd          # 1 / (mu - conj(mu)) = 1 / (2 i omega_d)
+            eta_out[j] += b[j] * (ph0 * ((j1 - j2) * half_inv)).imag
+            deta_out[j] += b[j] * (ph0 * ((mu * j1 - mub * j2) * half_inv)).imag
+
+
+@kernel
+def modal_acceleration(t, eta, deta, fm, j):
+    """eta_j'' from the equation of motion at time t."""
+    omega, decay, omega_d, b, forcing_omega, forced = fm[:6]
+    acc = -2.0 * decay[j] * deta[j] - omega[j] * omega[j] * eta[j]
+    if forced:
+        acc += b[j] * math.sin(forcing_omega * t)
+    return acc
+
+
+@kernel
+def modal_energy(eta, deta, omega):
+    """E = 1/2 sum (eta'^2 + omega^2 eta^2)."""
+    e = 0.0
+    for j in range(omega.shape[0]):
+        e += deta[j] * deta[j] + omega[j] * omega[j] * eta[j] * eta[j]
+    return 0.5 * e
+
+
+def flight_state_py(h, t0, eta0, deta0, omega, zeta, b, forcing_omega):
+    """Convenience wrapper for tests: returns (eta, deta) as new arrays."""
+    omega = np.ascontiguousarray(omega, dtype=np.float64)
+    decay = zeta * omega
+    omega_d = omega * math.sqrt(1.0 - zeta * zeta)
+    eta = np.empty_like(omega)
+    deta = np.empty_like(omega)
+    b = np.ascontiguousarray(b, dtype=np.float64)
+    forced = bool(forcing_omega > 0.0 and np.any(b != 0.0))
+    fm = flight_model(omega, decay, omega_d, b, float(forcing_omega), forced)
+    flight_state(float(h), forcing_phase(float(forcing_omega), float(t0)),
+                 np.ascontiguousarray(eta0, dtype=np.float64),
+                 np.ascontiguousarray(deta0, dtype=np.float64), fm, eta, deta)
+    return eta, deta
