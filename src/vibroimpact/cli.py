@@ -1,0 +1,111 @@
+"""The ``vibroimpact`` command.
+
+Every user error (bad scene, bad option, unwritable output) ends as one line on stderr and
+exit status 2, before any work starts and without leaving an output file behind.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+EXIT_USAGE = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        self.exit(EXIT_USAGE, f"vibroimpact: error: {message} (see 'vibroimpact --help')\n")
+
+
+def _build_parser():
+    parser = _Parser(prog="vibroimpact", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="store_true", help="print the version and exit")
+    sub = parser.add_subparsers(dest="command", parser_class=_Parser)
+    sim = sub.add_parser("simulate", help="simulate one scene file and write a netCDF dataset")
+    sim.add_argument("scene", help="scene file (TOML)")
+    sim.add_argument("-o", "--output", required=True, help="output netCDF file")
+    sim.add_argument("--t-end", type=float, default=None, help="override solver.t_end")
+    sim.add_argument("--method", default=None, help="override solver.method")
+    sim.add_argument("--quiet", action="store_true", help="print nothing on success")
+    return parser
+
+
+def _check_output_path(path):
+    directory = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(directory):
+        raise ValueError(f"-o {path}: directory {directory!r} does not exist")
+    if not os.access(directory, os.W_OK):
+        raise ValueError(f"-o {path}: directory {directory!r} is not writable")
+    if os.path.isdir(path):
+        raise ValueError(f"-o {path}: is a directory, expected a file name")
+
+
+def _impact_table(ds, rows=8):
+    """A short text table: the first and last impacts."""
+    n = ds.sizes["impact"]
+    lines = [f"{'#':>6} {'time':>18} {'v before':>12} {'v after':>12} {'energy after':>14}"]
+    shown = list(range(min(n, rows)))
+    if n > rows:
+        shown += list(range(max(rows, n - 3), n))
+    previous = -1
+    for i in shown:
+        if i != previous + 1:
+            lines.append(f"{'...':>6}")
+        previous = i
+        lines.append(f"{i + 1:>6} {ds.impact_time.values[i]:>18.12f} "
+                     f"{ds.velocity_before.values[i]:>12.6f} {ds.velocity_after.values[i]:>12.6f} "
+                     f"{ds.energy_after.values[i]:>14.8f}")
+    return "\n".join(lines)
+
+
+def _simulate(args):
+    from . import load_scene, simulate
+    from .dataset import write_netcdf
+    from .scene import with_value
+
+    scene = load_scene(args.scene)
+    if args.t_end is not None:
+        scene = with_value(scene, "solver.t_end", args.t_end)
+    if args.method is not None:
+        scene = with_value(scene, "solver.method", args.method)
+    _check_output_path(args.output)
+    start = time.perf_counter()
+    ds = simulate(scene)
+    elapsed = time.perf_counter() - start
+    write_netcdf(ds, args.output)
+    if not args.quiet:
+        a = ds.attrs
+        print(_impact_table(ds))
+        print(f"status {a['status']}: {a['impacts_total']} impacts up to t = {a['t_reached']:.6g} "
+              f"({a['law']}, {a['method']}, {int(sum(ds.mode_simulated.values))} of "
+              f"{ds.sizes['mode']} modes simulated) in {elapsed:.3g} s")
+        print(f"energy {a['energy_initial']:.12g} -> {a['energy_final']:.12g}, "
+              f"lost at impacts {a['energy_lost']:.6g}")
+        print(f"wrote {args.output}")
+    return 0
+
+
+def main(argv=None):
+    parser = _build_parser()
+    args = parser.parse_args(argv)
+    if args.version:
+        from . import __version__
+        print(__version__)
+        return 0
+    if args.command is None:
+        parser.print_help()
+        return EXIT_USAGE
+    try:
+        return {"simulate": _simulate}[args.command](args)
+    except ValueError as exc:
+        print(f"vibroimpact: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except OSError as exc:
+        print(f"vibroimpact: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,123 @@
+"""Build the simulation Dataset (DESIGN.md section 4) with CF-style units/long_name."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import xarray as xr
+
+from . import __version__, modal
+from .kernels import status as st
+from .scene import flatten_scene, scene_to_toml
+
+DIMENSIONLESS = "1"
+
+IMPACT_VARIABLES = {
+    "impact_time": ("time of impact", DIMENSIONLESS),
+    "velocity_before": ("velocity at the stop x_i just before impact", DIMENSIONLESS),
+    "velocity_after": ("velocity at the stop x_i just after impact", DIMENSIONLESS),
+    "energy_before": ("total modal energy just before impact", DIMENSIONLESS),
+    "energy_after": ("total modal energy just after impact", DIMENSIONLESS),
+    "impulse": ("impulse applied at x_i (collocation: equivalent point impulse)", DIMENSIONLESS),
+}
+
+
+def netcdf_attr(value):
+    """Attribute values netCDF can store: bools as ints, sequences as float arrays or text."""
+    if isinstance(value, bool):
+        return int(value)
+    if isinstance(value, (list, tuple)):
+        return np.asarray(value, dtype=np.float64) if len(value) else "[]"
+    return value
+
+
+def scene_attributes(scene):
+    """Every scene value as an attribute named table_key (e.g. ``forcing_omega``)."""
+    attrs = {key.replace(".", "_"): netcdf_attr(v) for key, v in flatten_scene(scene).items()}
+    attrs["scene_toml"] = scene_to_toml(scene)
+    return attrs
+
+
+def _var(dims, data, long_name, units=DIMENSIONLESS):
+    return xr.Variable(dims, data, {"long_name": long_name, "units": units})
+
+
+def simulation_dataset(scene, model, result, sample_times=None):
+    """Wrap a RunResult in the contract Dataset."""
+    imp = result.impacts
+    data_vars = {name: _var(("impact",), imp[:, i], *IMPACT_VARIABLES[name])
+                 for i, name in enumerate(IMPACT_VARIABLES)}
+    n = model.n_modes
+    data_vars["eta_final"] = _var(("mode",), result.eta, "modal displacement at the end of the run")
+    data_vars["eta_dot_final"] = _var(("mode",), result.deta, "modal velocity at the end of the run")
+    data_vars["natural_frequency"] = _var(("mode",), modal.frequencies(n), "natural frequency omega_j")
+    active = np.zeros(n, dtype=np.int8)
+    active[model.active] = 1
+    data_vars["mode_simulated"] = _var(("mode",), active, "1 if the mode was simulated, 0 if dropped as unexcitable")
+    data_vars["stick_start"] = _var(("stick",), np.zeros(0), "start of a sticking interval")
+    data_vars["stick_end"] = _var(("stick",), np.zeros(0), "end of a sticking interval")
+    coords = {"mode": ("mode", np.arange(1, n + 1), {"long_name": "mode number j"})}
+    if sample_times is not None:
+        k = result.samples.shape[0]
+        na = model.active.size
+        eta = np.full((sample_times.size, na), np.nan)
+        deta = np.full((sample_times.size, na), np.nan)
+        eta[:k] = result.samples[:, :na]
+        deta[:k] = result.samples[:, na:]
+        data_vars["w"] = _var(("time",), eta @ model.phi_impact, "displacement at the stop x_i")
+        data_vars["w_dot"] = _var(("time",), deta @ model.phi_impact, "velocity at the stop x_i")
+        data_vars["energy"] = _var(("time",), modal.energy(eta, deta, model.omega), "total modal energy")
+        coords["time"] = ("time", sample_times, {"long_name": "time", "units": DIMENSIONLESS})
+
+    e_init = float(model.energy(model.eta0[model.active], model.deta0[model.active]))
+    e_final = float(modal.energy(result.eta, result.deta, modal.frequencies(n)))
+    conservative = not model.forced and scene.beam.damping == 0.0
+    work = 0.0 if not model.forced else math.nan
+    scale = max(e_init, e_final, result.energy_lost, 1e-300)
+    residual = ((e_final - e_init + result.energy_lost) / scale) if conservative else math.nan
+    attrs = scene_attributes(scene)
+    attrs.update(
+        title="vibroimpact simulation",
+        vibroimpact_version=__version__,
+        method=scene.solver.method,
+        law=scene.obstacle.law,
+        status=st.NAMES[result.status],
+        status_message=st.MESSAGES.get(result.status, ""),
+        t_reached=result.t_reached,
+        impacts_total=result.impacts_total,
+        steps=result.steps,
+        root_iterations=result.root_iterations,
+        energy_initial=e_init,
+        energy_final=e_final,
+        energy_lost=result.energy_lost,
+        work_force=work,
+        energy_residual=residual,
+        energy_balance_note=(
+            "energy_residual = (E_final - E_initial + energy_lost) / energy scale"
+            if conservative else
+            "work_force and energy_residual for forced or damped scenes are not computed yet"),
+        min_impact_velocity=result.min_impact_velocity if result.impacts_total else math.nan,
+        grazing_margin=result.grazing_margin if math.isfinite(result.grazing_margin) else math.nan,
+        dropped_modes=", ".join(str(j) for j in model.dropped),
+        unit_velocity=model.unit_velocity,
+    )
+    return xr.Dataset(data_vars, coords=coords, attrs=attrs)
+
+
+def write_netcdf(ds, path):
+    """Write atomically (temp file then rename) so a failed write leaves no partial file."""
+    import os
+    import tempfile
+
+    path = os.fspath(path)
+    directory = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".nc", dir=directory)
+    os.close(fd)
+    try:
+        ds.to_netcdf(tmp, engine="netcdf4", format="NETCDF4")
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+        raise

@@ -1,0 +1,190 @@
+"""Scene -> arrays -> kernel -> xarray.Dataset.
+
+``prepare`` turns a validated Scene into the contiguous float64 arrays the kernels take (once
+per scene); ``run`` calls the compiled driver, growing the impact buffer and resuming when it
+fills; ``simulate`` wraps the result in the Dataset of DESIGN.md section 4.  The sweep engine
+uses ``prepare``/``run`` directly so it builds no Dataset per point.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import modal
+from .kernels import status as st
+from .kernels.exact import COUNTER_NAMES, IMPACT_FIELDS, N_COUNTERS, N_IMPACT_FIELDS, run_exact
+from .kernels.impact import LAW_CODES
+from .scene import Scene, with_value
+
+INITIAL_IMPACT_CAPACITY = 256
+
+
+@dataclass(frozen=True)
+class Model:
+    """Everything a kernel needs, for the modes that are actually simulated."""
+
+    n_modes: int                 # modes of the scene
+    active: np.ndarray           # indices (0-based) of the simulated modes
+    omega: np.ndarray
+    decay: np.ndarray            # zeta * omega
+    omega_d: np.ndarray          # omega * sqrt(1 - zeta^2)
+    phi_impact: np.ndarray
+    modal_force: np.ndarray      # phi_j(x_f) F
+    forcing_omega: float
+    forced: bool
+    law_code: int
+    restitution: float
+    collocation: np.ndarray      # (n, n) velocity map, or (0, 0) for the impulse law
+    unit_velocity: float         # U = sum phi_j(x_i)^2 (over all scene modes)
+    eta0: np.ndarray             # initial state, all scene modes
+    deta0: np.ndarray
+
+    @property
+    def dropped(self):
+        """1-based numbers of the modes left out because nothing can excite them."""
+        mask = np.ones(self.n_modes, dtype=bool)
+        mask[self.active] = False
+        return (np.flatnonzero(mask) + 1).tolist()
+
+    def energy(self, eta, deta):
+        return modal.energy(eta, deta, self.omega)
+
+
+def initial_modal_state(scene: Scene):
+    """(eta0, deta0) for all scene modes: given modal arrays, or the exact sine-series map."""
+    n = scene.beam.modes
+    ini = scene.initial
+    eta0 = (np.array(ini.modal_displacement, dtype=np.float64) if ini.modal_displacement is not None
+            else modal.sine_series_to_modal(ini.displacement, n))
+    deta0 = (np.array(ini.modal_velocity, dtype=np.float64) if ini.modal_velocity is not None
+             else modal.sine_series_to_modal(ini.velocity, n))
+    return eta0, deta0
+
+
+def prepare(scene: Scene) -> Model:
+    """Build the kernel arrays of a scene, dropping the modes nothing can excite."""
+    n = scene.beam.modes
+    omega_all = modal.frequencies(n)
+    phi_i_all = modal.mode_shapes(scene.obstacle.x, n)
+    forcing = scene.forcing
+    forced = forcing.amplitude != 0.0 and forcing.omega > 0.0
+    force_all = modal.mode_shapes(forcing.x, n) * forcing.amplitude if forced else np.zeros(n)
+    eta0, deta0 = initial_modal_state(scene)
+    law = scene.obstacle.law
+    coupled = law == "collocation"
+    active = np.flatnonzero(modal.excitable_modes(phi_i_all, force_all, eta0, deta0, coupled))
+    if active.size == 0:       # nothing moves and nothing can push: keep mode 1 for shape
+        active = np.array([0])
+    zeta = scene.beam.damping
+    omega = np.ascontiguousarray(omega_all[active])
+    colloc = (modal.collocation_matrix(scene.obstacle.points, scene.obstacle.x, n,
+                                       scene.obstacle.restitution)
+              if coupled else np.zeros((0, 0)))
+    return Model(
+        n_modes=n, active=active, omega=omega, decay=zeta * omega,
+        omega_d=omega * math.sqrt(1.0 - zeta * zeta),
+        phi_impact=np.ascontiguousarray(phi_i_all[active]),
+        modal_force=np.ascontiguousarray(force_all[active]),
+        forcing_omega=float(forcing.omega), forced=bool(forced and np.any(force_all[active] != 0.0)),
+        law_code=LAW_CODES[law], restitution=float(scene.obstacle.restitution),
+        collocation=np.ascontiguousarray(colloc), unit_velocity=float(np.sum(phi_i_all**2)),
+        eta0=eta0, deta0=deta0,
+    )
+
+
+@dataclass
+class RunResult:
+    """Raw arrays of one run (active modes only in ``samples``; full modes in eta/deta)."""
+
+    status: int
+    t_reached: float
+    impacts: np.ndarray          # (m, 6): IMPACT_FIELDS
+    impacts_total: int           # including those before t_record
+    samples: np.ndarray          # (k, 2 n_active): eta then eta' at the sample times reached
+    eta: np.ndarray              # (n_modes,) state at t_reached
+    deta: np.ndarray
+    steps: int
+    root_iterations: int
+    min_impact_velocity: float
+    grazing_margin: float
+    energy_lost: float
+
+    @property
+    def status_name(self):
+        return st.NAMES[self.status]
+
+
+def run(model: Model, scene: Scene, t_end: float, *, eta=None, deta=None, t_start=0.0,
+        t_record=0.0, sample_times=None, max_impacts=None) -> RunResult:
+    """Run the exact driver from (eta, deta) at t_start to t_end (full-mode state arrays)."""
+    solver = scene.solver
+    act = model.active
+    n = act.size
+    e = np.ascontiguousarray((model.eta0 if eta is None else eta)[act], dtype=np.float64)
+    d = np.ascontiguousarray((model.deta0 if deta is None else deta)[act], dtype=np.float64)
+    times = (np.zeros(0) if sample_times is None
+             else np.ascontiguousarray(sample_times, dtype=np.float64))
+    samples = np.full((times.size, 2 * n), np.nan)
+    max_impacts = solver.max_impacts if max_impacts is None else int(max_impacts)
+    chunks = []
+    counters = np.zeros(N_COUNTERS)
+    totals = dict(impacts=0, steps=0, root_iterations=0, k=0)
+    min_v = math.inf
+    margin = math.inf
+    lost = 0.0
+    t = float(t_start)
+    capacity = min(INITIAL_IMPACT_CAPACITY, max_impacts)
+    while True:
+        buf = np.empty((capacity, N_IMPACT_FIELDS))
+        k0 = totals["k"]
+        code = run_exact(
+            model.omega, model.decay, model.omega_d, model.phi_impact, model.modal_force,
+            model.forcing_omega, model.forced, model.law_code, model.restitution,
+            model.collocation, model.unit_velocity, e, d, t, float(t_end), float(t_record),
+            times[k0:], samples[k0:], buf, solver.penetration_tol, solver.time_rtol,
+            solver.chatter_velocity_tol, max_impacts - totals["impacts"], solver.max_steps - totals["steps"],
+            counters)
+        c = dict(zip(COUNTER_NAMES, counters))
+        chunks.append(buf[: int(c["recorded"])].copy())
+        totals["impacts"] += int(c["impacts"])
+        totals["steps"] += int(c["steps"])
+        totals["root_iterations"] += int(c["root_iterations"])
+        totals["k"] = k0 + int(c["samples"])
+        min_v = min(min_v, c["min_impact_velocity"])
+        margin = min(margin, c["grazing_margin"])
+        lost += c["energy_lost"]
+        t = c["t_reached"]
+        if code != st.CAPACITY:
+            break
+        capacity = min(4 * capacity, 1 << 24)
+    eta_full = np.zeros(model.n_modes)
+    deta_full = np.zeros(model.n_modes)
+    eta_full[act] = e
+    deta_full[act] = d
+    return RunResult(
+        status=int(code), t_reached=t, impacts=np.concatenate(chunks, axis=0),
+        impacts_total=totals["impacts"], samples=samples[: totals["k"]], eta=eta_full,
+        deta=deta_full, steps=totals["steps"], root_iterations=totals["root_iterations"],
+        min_impact_velocity=min_v, grazing_margin=margin, energy_lost=lost,
+    )
+
+
+def simulate(scene: Scene, t_end: float | None = None, method: str | None = None):
+    """Simulate a scene and return the xarray.Dataset of DESIGN.md section 4."""
+    from .dataset import simulation_dataset
+
+    if t_end is not None:
+        scene = with_value(scene, "solver.t_end", t_end)
+    if method is not None:
+        scene = with_value(scene, "solver.method", method)
+    model = prepare(scene)
+    t_end = scene.solver.t_end
+    times = None
+    if scene.output.sample_dt is not None:
+        count = int(math.floor(t_end / scene.output.sample_dt + 1e-9)) + 1
+        times = np.arange(count) * scene.output.sample_dt
+    result = run(model, scene, t_end, sample_times=times)
+    return simulation_dataset(scene, model, result, times)
