@@ -64,8 +64,11 @@ def initial_modal_state(scene: Scene):
     return eta0, deta0
 
 
-def prepare(scene: Scene) -> Model:
-    """Build the kernel arrays of a scene, dropping the modes nothing can excite."""
+def prepare(scene: Scene, reduce: bool = True) -> Model:
+    """Build the kernel arrays of a scene, dropping the modes nothing can excite.
+
+    ``reduce=False`` keeps every mode (the tests check that both give the same result).
+    """
     n = scene.beam.modes
     omega_all = modal.frequencies(n)
     phi_i_all = modal.mode_shapes(scene.obstacle.x, n)
@@ -75,7 +78,8 @@ def prepare(scene: Scene) -> Model:
     eta0, deta0 = initial_modal_state(scene)
     law = scene.obstacle.law
     coupled = law == "collocation"
-    active = np.flatnonzero(modal.excitable_modes(phi_i_all, force_all, eta0, deta0, coupled))
+    active = np.flatnonzero(modal.excitable_modes(phi_i_all, force_all, eta0, deta0,
+                                                  coupled or not reduce))
     if active.size == 0:       # nothing moves and nothing can push: keep mode 1 for shape
         active = np.array([0])
     zeta = scene.beam.damping
