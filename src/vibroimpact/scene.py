@@ -342,6 +342,9 @@ class Solver:
     penetration_tol: float = 1e-12
     time_rtol: float = 1e-15
     chatter_velocity_tol: float = 1e-9
+    grazing_window: float = 1e-2
+    """Approaches closer than this to the stop are walked with steps that locate their
+    maximum (the grazing margin); farther ones may be stepped over by amplitude bounds."""
 
     def __post_init__(self) -> None:
         _check(self, "method", _choice, allowed=METHODS, implemented=IMPLEMENTED_METHODS)
@@ -351,6 +354,7 @@ class Solver:
         _check(self, "penetration_tol", _number, lo=0.0, hi=1e-3, lo_open=True, hi_open=True)
         _check(self, "time_rtol", _number, lo=1e-16, hi=1e-3)
         _check(self, "chatter_velocity_tol", _number, lo=0.0, hi=1.0, lo_open=True, hi_open=True)
+        _check(self, "grazing_window", _number, lo=0.0, hi=2.0)
 
 
 @dataclass(frozen=True)

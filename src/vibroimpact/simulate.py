@@ -149,7 +149,7 @@ def run(model: Model, scene: Scene, t_end: float, *, eta=None, deta=None, t_star
             model.forcing_omega, model.forced, model.law_code, model.restitution,
             model.collocation, model.unit_velocity, e, d, t, float(t_end), float(t_record),
             times[k0:], samples[k0:], buf, solver.penetration_tol, solver.time_rtol,
-            solver.chatter_velocity_tol, max_impacts - totals["impacts"], solver.max_steps - totals["steps"],
+            solver.chatter_velocity_tol, solver.grazing_window, max_impacts - totals["impacts"], solver.max_steps - totals["steps"],
             counters)
         c = dict(zip(COUNTER_NAMES, counters))
         chunks.append(buf[: int(c["recorded"])].copy())

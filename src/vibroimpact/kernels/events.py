@@ -13,6 +13,8 @@ Hence g(t + s) <= g + g' s + M2 s^2 / 2, and every s below the positive root of
 g + g' s + M2 s^2 / 2 = penetration_tol is proved free of any penetration deeper than
 ``penetration_tol`` -- including two crossings inside one step, which a sign test misses.
 Approaching a transversal crossing from below these steps converge quadratically.
+(The same holds with the mode's amplitude band in place of its Taylor terms: see
+``certified_step``.)
 """
 
 import math
@@ -21,30 +23,60 @@ from ._jit import kernel
 
 
 @kernel
-def curvature_bound(eta, deta, omega, abs_phi, abs_b, wfac, slope_b, horizon):
-    """M2(H) above; ``wfac`` = (1 + 2 zeta) omega, ``slope_b`` = sum |phi| wfac |b|."""
-    m2 = 0.0
-    for j in range(omega.shape[0]):
-        amp = math.sqrt(deta[j] * deta[j] + omega[j] * omega[j] * eta[j] * eta[j])
-        m2 += abs_phi[j] * (abs_b[j] + wfac[j] * amp)
-    return m2 + slope_b * horizon
+def _quadratic_step(g0, g1, m2, allowance, horizon):
+    """Largest s <= horizon with g0 + g1 s + m2 s^2/2 <= allowance (needs g0 < allowance)."""
+    rhs = allowance - g0
+    if rhs <= 0.0:
+        return 0.0
+    if m2 <= 0.0:
+        if g1 <= 0.0:
+            return horizon
+        s = rhs / g1
+    elif g1 <= 0.0:
+        s = (-g1 + math.sqrt(g1 * g1 + 2.0 * m2 * rhs)) / m2
+    else:
+        s = 2.0 * rhs / (g1 + math.sqrt(g1 * g1 + 2.0 * m2 * rhs))
+    return s if s < horizon else horizon
 
 
 @kernel
-def certified_step(g, dg, m2, allowance, horizon):
-    """Largest s <= horizon with g + dg s + m2 s^2/2 <= allowance (g < allowance)."""
-    rhs = allowance - g
-    if rhs <= 0.0:
-        rhs = 0.5 * allowance
-    if m2 <= 0.0:
-        if dg <= 0.0:
-            return horizon
-        s = rhs / dg
-    elif dg <= 0.0:
-        s = (-dg + math.sqrt(dg * dg + 2.0 * m2 * rhs)) / m2
-    else:
-        s = 2.0 * rhs / (dg + math.sqrt(dg * dg + 2.0 * m2 * rhs))
-    return s if s < horizon else horizon
+def certified_step(g, dg, eta, deta, phi_i, omega, abs_b, wfac, allowance, horizon,
+                   graze_window):
+    """A step s <= horizon over which g provably stays below ``allowance``.
+
+    Two valid bounds, the larger step wins: the Taylor bound of the module docstring, and a
+    mixed one in which each fast mode whose contribution over the horizon is better bounded
+    by its amplitude band |phi_j| (A_j + |b_j| H) / omega_j enters as that constant instead of
+    through M2.  Far from the stop the band keeps high modes from throttling the step; near
+    it (small horizon) the Taylor terms win and the quadratic convergence to a root remains.
+    The mixed bound is only used where it keeps g below -graze_window, so every approach
+    closer than that is walked with Taylor steps, whose ends straddle its maximum (the
+    grazing margin is measured there).
+    """
+    m2_all = 0.0
+    g0_mix = g
+    g1_mix = dg
+    m2_mix = 0.0
+    for j in range(omega.shape[0]):
+        amp_h = math.sqrt(deta[j] * deta[j] + omega[j] * omega[j] * eta[j] * eta[j]) \
+            + abs_b[j] * horizon
+        aphi = abs(phi_i[j])
+        mj = aphi * (abs_b[j] + wfac[j] * amp_h)
+        m2_all += mj
+        pos = phi_i[j] * eta[j]
+        vel = phi_i[j] * deta[j]
+        band = aphi * amp_h / omega[j]
+        if band - pos < abs(vel) * horizon + 0.5 * mj * horizon * horizon:
+            g0_mix += band - pos
+            g1_mix -= vel
+        else:
+            m2_mix += mj
+    s = _quadratic_step(g, dg, m2_all, allowance, horizon)
+    if g0_mix < -graze_window:
+        s = max(s, _quadratic_step(g0_mix, g1_mix, m2_mix, -graze_window, horizon))
+    if s <= 0.0:
+        s = _quadratic_step(g, dg, m2_all, 2.0 * allowance, horizon)
+    return s
 
 
 @kernel

@@ -15,7 +15,7 @@ import numpy as np
 
 from . import status as st
 from ._jit import kernel
-from .events import certified_step, curvature_bound, newton_bisect_step
+from .events import certified_step, newton_bisect_step
 from .flight import flight_model, flight_state, forcing_phase, modal_acceleration, modal_energy
 from .impact import apply_impact
 
@@ -63,7 +63,7 @@ def run_exact(omega, decay, omega_d, phi_i, b, forcing_omega, forced,
               law, restitution, colloc, unit_u,
               eta, deta, t_start, t_end, t_record,
               sample_times, samples, impacts,
-              penetration_tol, time_rtol, chatter_velocity_tol,
+              penetration_tol, time_rtol, chatter_velocity_tol, grazing_window,
               max_impacts, max_steps, counters):
     """Simulate from (eta, deta) at t_start up to t_end or a stopping status.
 
@@ -73,12 +73,8 @@ def run_exact(omega, decay, omega_d, phi_i, b, forcing_omega, forced,
     """
     n = omega.shape[0]
     cap = impacts.shape[0]
-    abs_phi = np.abs(phi_i)
     abs_b = np.abs(b) if forced else np.zeros(n)
     wfac = omega + 2.0 * decay
-    slope_b = 0.0
-    for j in range(n):
-        slope_b += abs_phi[j] * wfac[j] * abs_b[j]
     t_scale = 1.0 / omega.max()
 
     eta0 = eta.copy()          # segment base (state just after the last impact)
@@ -121,8 +117,8 @@ def run_exact(omega, decay, omega_d, phi_i, b, forcing_omega, forced,
                 db[j] = da[j]
         else:
             horizon = min(2.0 * h_prev, t_end - t_a)
-            m2 = curvature_bound(ea, da, omega, abs_phi, abs_b, wfac, slope_b, horizon)
-            h = certified_step(g_a, dg_a, m2, penetration_tol, horizon)
+            h = certified_step(g_a, dg_a, ea, da, phi_i, omega, abs_b, wfac, penetration_tol,
+                               horizon, grazing_window)
             t_b = t_end if h >= t_end - t_a else t_a + h
             if t_b <= t_a:
                 t_b = np.nextafter(t_a, math.inf)

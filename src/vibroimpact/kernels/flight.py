@@ -75,12 +75,12 @@ def forcing_phase(forcing_omega, t0):
 
 
 @kernel
-def _h_sinc(wd, h):
-    """sin(wd h)/wd, stable for wd h -> 0 (near-critical damping, tiny steps)."""
+def _sin_over(s, wd, h):
+    """sin(wd h)/wd given s = sin(wd h), stable for wd h -> 0 (near-critical damping)."""
     x = wd * h
     if abs(x) < 1e-4:
         return h * (1.0 - x * x / 6.0)
-    return math.sin(x) / wd
+    return s / wd
 
 
 @kernel
@@ -102,7 +102,7 @@ def flight_state(h, ph0, eta0, deta0, fm, eta_out, deta_out):
         c = math.cos(x)
         s = math.sin(x)
         e = math.exp(-a * h) if a > 0.0 else 1.0
-        s_over = _h_sinc(wd, h)
+        s_over = _sin_over(s, wd, h)
         e0 = eta0[j]
         v0 = deta0[j]
         eta_out[j] = e * (e0 * (c + a * s_over) + v0 * s_over)
