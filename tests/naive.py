@@ -369,3 +369,40 @@ def naive_simulate(N, x_i, law="impulse", R=1.0, points=(), F=0.0, x_f=0.5, Omeg
     out["grazing_caught"] = grazing_caught
     out["status"] = status
     return out
+
+
+# ---------------------------------------------------------------------------
+# Held beam (sticking): constrained dynamics with a Lagrange multiplier
+# ---------------------------------------------------------------------------
+
+def naive_held_release(N, x_i, eta, deta, t_start, t_max, F=0.0, x_f=0.5, Omega=0.0, zeta=0.0,
+                       rtol=1e-12, atol=1e-13):
+    """Integrate the beam held on the stop from (eta, deta) at t_start until the contact force
+    falls to zero; returns (release_time, force_at_start).
+
+    eta'' = -C eta' - K eta + b sin(Omega t) - lam phi,  lam = phi.(-C eta' - K eta + b sin)/U,
+    which keeps phi.eta'' = 0 (the beam stays on the stop); lam > 0 pushes it off the stop.
+    """
+    omega = modes(N)
+    phi_i = phi(x_i, N)
+    b = phi(x_f, N) * F
+    U = float(phi_i @ phi_i)
+
+    def free_acc(t, e, d):
+        return -2.0 * zeta * omega * d - omega**2 * e + b * np.sin(Omega * t)
+
+    def lam(t, y):
+        return float(phi_i @ free_acc(t, y[:N], y[N:])) / U
+
+    def rhs(t, y):
+        acc = free_acc(t, y[:N], y[N:])
+        return np.concatenate([y[N:], acc - (phi_i @ acc) / U * phi_i])
+
+    release = lambda t, y: lam(t, y)
+    release.terminal = True
+    release.direction = -1
+    y0 = np.concatenate([eta, deta])
+    sol = solve_ivp(rhs, (t_start, t_max), y0, method="DOP853", rtol=rtol, atol=atol,
+                    events=release, max_step=0.05 * 2 * np.pi / omega[-1])
+    t_release = sol.t_events[0][0] if sol.t_events[0].size else np.nan
+    return t_release, lam(t_start, y0)

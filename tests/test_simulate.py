@@ -137,24 +137,6 @@ def test_near_miss_is_no_impact_and_is_reported_as_grazing_margin():
     assert ds.attrs["grazing_margin"] == pytest.approx(1e-9, abs=1e-13)
 
 
-def test_chatter_stops_with_status_and_never_hangs():
-    """A slow strong push with R = 0.8 accumulates impacts (Zeno): the run must end with
-    status 'chatter' at the accumulation time, not hang or fall through the stop."""
-    scene = scene_from_dict({
-        "beam": {"modes": 4},
-        "obstacle": {"x": 0.5, "restitution": 0.8},
-        "forcing": {"amplitude": 200.0, "x": 0.5, "omega": 1.0},
-        "solver": {"t_end": 2 * math.pi},
-    })
-    ds = vi.simulate(scene)
-    assert ds.attrs["status"] == "chatter"
-    assert 0.8 < ds.attrs["t_reached"] < 1.2
-    assert ds.sizes["impact"] > 20
-    gaps = np.diff(ds.impact_time.values)[-10:]
-    ratios = gaps[1:] / gaps[:-1]
-    assert np.all((ratios > 0.6) & (ratios < 0.95))   # intervals shrink geometrically, ~R
-
-
 def test_max_impacts_is_an_argument():
     scene = with_value(free_scene(t_end=100.0), "solver.max_impacts", 7)
     ds = vi.simulate(scene)

@@ -23,6 +23,14 @@ IMPACT_VARIABLES = {
 }
 
 
+STICK_VARIABLES = {
+    "stick_start": "start of a sticking interval (beam held on the stop)",
+    "stick_end": "end of a sticking interval (release, or the end of the run while held)",
+    "stick_force_start": "contact force holding the beam at the start of sticking",
+    "stick_force_release": "contact force at release (0 up to rounding; > 0: still held at the end)",
+}
+
+
 def netcdf_attr(value):
     """Attribute values netCDF can store: bools as ints, sequences as float arrays or text."""
     if isinstance(value, bool):
@@ -55,8 +63,9 @@ def simulation_dataset(scene, model, result, sample_times=None):
     active = np.zeros(n, dtype=np.int8)
     active[model.active] = 1
     data_vars["mode_simulated"] = _var(("mode",), active, "1 if the mode was simulated, 0 if dropped as unexcitable")
-    data_vars["stick_start"] = _var(("stick",), np.zeros(0), "start of a sticking interval")
-    data_vars["stick_end"] = _var(("stick",), np.zeros(0), "end of a sticking interval")
+    sticks = result.sticks
+    for i, (name, long_name) in enumerate(STICK_VARIABLES.items()):
+        data_vars[name] = _var(("stick",), sticks[:, i], long_name)
     coords = {"mode": ("mode", np.arange(1, n + 1), {"long_name": "mode number j"})}
     if sample_times is not None:
         k = result.samples.shape[0]

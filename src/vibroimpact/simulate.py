@@ -15,9 +15,11 @@ import numpy as np
 
 from . import modal
 from .kernels import status as st
-from .kernels.exact import COUNTER_NAMES, IMPACT_FIELDS, N_COUNTERS, N_IMPACT_FIELDS, run_exact
+from .kernels.exact import (COUNTER_NAMES, N_COUNTERS, N_IMPACT_FIELDS, N_STICK_FIELDS,
+                            run_exact)
 from .kernels.impact import LAW_CODES
 from .scene import Scene, with_value
+from .sticking import StickSystem, stick_system
 
 INITIAL_IMPACT_CAPACITY = 256
 
@@ -41,6 +43,7 @@ class Model:
     unit_velocity: float         # U = sum phi_j(x_i)^2 (over all scene modes)
     eta0: np.ndarray             # initial state, all scene modes
     deta0: np.ndarray
+    stick: StickSystem           # the held beam (sticking phase)
 
     @property
     def dropped(self):
@@ -84,18 +87,19 @@ def prepare(scene: Scene, reduce: bool = True) -> Model:
         active = np.array([0])
     zeta = scene.beam.damping
     omega = np.ascontiguousarray(omega_all[active])
+    phi_active = np.ascontiguousarray(phi_i_all[active])
+    force_active = np.ascontiguousarray(force_all[active])
     colloc = (modal.collocation_matrix(scene.obstacle.points, scene.obstacle.x, n,
                                        scene.obstacle.restitution)
               if coupled else np.zeros((0, 0)))
     return Model(
         n_modes=n, active=active, omega=omega, decay=zeta * omega,
         omega_d=omega * math.sqrt(1.0 - zeta * zeta),
-        phi_impact=np.ascontiguousarray(phi_i_all[active]),
-        modal_force=np.ascontiguousarray(force_all[active]),
+        phi_impact=phi_active, modal_force=force_active,
         forcing_omega=float(forcing.omega), forced=bool(forced and np.any(force_all[active] != 0.0)),
         law_code=LAW_CODES[law], restitution=float(scene.obstacle.restitution),
         collocation=np.ascontiguousarray(colloc), unit_velocity=float(np.sum(phi_i_all**2)),
-        eta0=eta0, deta0=deta0,
+        eta0=eta0, deta0=deta0, stick=stick_system(phi_active, omega, zeta, force_active),
     )
 
 
@@ -107,6 +111,7 @@ class RunResult:
     t_reached: float
     impacts: np.ndarray          # (m, 6): IMPACT_FIELDS
     impacts_total: int           # including those before t_record
+    sticks: np.ndarray           # (s, 4): STICK_FIELDS
     samples: np.ndarray          # (k, 2 n_active): eta then eta' at the sample times reached
     eta: np.ndarray              # (n_modes,) state at t_reached
     deta: np.ndarray
@@ -134,6 +139,7 @@ def run(model: Model, scene: Scene, t_end: float, *, eta=None, deta=None, t_star
     samples = np.full((times.size, 2 * n), np.nan)
     max_impacts = solver.max_impacts if max_impacts is None else int(max_impacts)
     chunks = []
+    stick_chunks = []
     counters = np.zeros(N_COUNTERS)
     totals = dict(impacts=0, steps=0, root_iterations=0, k=0)
     min_v = math.inf
@@ -143,16 +149,20 @@ def run(model: Model, scene: Scene, t_end: float, *, eta=None, deta=None, t_star
     capacity = min(INITIAL_IMPACT_CAPACITY, max_impacts)
     while True:
         buf = np.empty((capacity, N_IMPACT_FIELDS))
+        stick_buf = np.empty((capacity, N_STICK_FIELDS))
         k0 = totals["k"]
+        sk = model.stick
         code = run_exact(
             model.omega, model.decay, model.omega_d, model.phi_impact, model.modal_force,
             model.forcing_omega, model.forced, model.law_code, model.restitution,
-            model.collocation, model.unit_velocity, e, d, t, float(t_end), float(t_record),
-            times[k0:], samples[k0:], buf, solver.penetration_tol, solver.time_rtol,
+            model.collocation, model.unit_velocity, sk.touching, sk.basis, sk.eta_star,
+            sk.vectors, sk.matrices, sk.l0, sk.beta, e, d, t, float(t_end), float(t_record),
+            times[k0:], samples[k0:], buf, stick_buf, solver.penetration_tol, solver.time_rtol,
             solver.chatter_velocity_tol, solver.grazing_window, max_impacts - totals["impacts"], solver.max_steps - totals["steps"],
             counters)
         c = dict(zip(COUNTER_NAMES, counters))
         chunks.append(buf[: int(c["recorded"])].copy())
+        stick_chunks.append(stick_buf[: int(c["sticks"])].copy())
         totals["impacts"] += int(c["impacts"])
         totals["steps"] += int(c["steps"])
         totals["root_iterations"] += int(c["root_iterations"])
@@ -170,7 +180,8 @@ def run(model: Model, scene: Scene, t_end: float, *, eta=None, deta=None, t_star
     deta_full[act] = d
     return RunResult(
         status=int(code), t_reached=t, impacts=np.concatenate(chunks, axis=0),
-        impacts_total=totals["impacts"], samples=samples[: totals["k"]], eta=eta_full,
+        impacts_total=totals["impacts"], sticks=np.concatenate(stick_chunks, axis=0),
+        samples=samples[: totals["k"]], eta=eta_full,
         deta=deta_full, steps=totals["steps"], root_iterations=totals["root_iterations"],
         min_impact_velocity=min_v, grazing_margin=margin, energy_lost=lost,
     )

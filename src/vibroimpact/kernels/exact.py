@@ -1,6 +1,12 @@
-"""The ``exact`` method: closed-form flight, certified impact location, impact maps.
+"""The ``exact`` method: closed-form flight and sticking, certified events, impact maps.
 
-One driver loop composes the pieces of ``flight``, ``events`` and ``impact``.  The state is
+One driver loop composes the pieces of ``flight``, ``stick``, ``events`` and ``impact``.
+It alternates two linear phases: flight (until the gap reaches the stop) and sticking (the
+beam held on the stop until the contact force falls to zero).  Accumulating impacts
+(chatter) hand over to sticking when the contact force would hold the beam: at a contact
+with R = 0, when the pre-impact velocity falls below ``chatter_velocity_tol`` times the
+velocity scale, when the next bounce would be shallower than ``penetration_tol``, or when the
+beam returns into the stop within one certified step of leaving it.  The state is
 always propagated from the start of the current flight segment (the last impact), so no
 error accumulates inside a segment.  The driver is resumable: it stops with a status, leaves
 the state where it stopped, and the caller may call it again from there (``CAPACITY`` when
@@ -15,18 +21,24 @@ import numpy as np
 
 from . import status as st
 from ._jit import kernel
-from .events import certified_step, newton_bisect_step
+from .events import _quadratic_step, certified_step, newton_bisect_step
 from .flight import flight_model, flight_state, forcing_phase, modal_acceleration, modal_energy
 from .impact import apply_impact
+from .stick import (stick_coordinates, stick_force, stick_force_bound, stick_model,
+                    stick_propagate, stick_state)
 
 COUNTER_NAMES = (
     "t_reached", "impacts", "recorded", "samples", "steps",
-    "min_impact_velocity", "grazing_margin", "energy_lost", "root_iterations",
+    "min_impact_velocity", "grazing_margin", "energy_lost", "root_iterations", "sticks",
 )
 N_COUNTERS = len(COUNTER_NAMES)
 IMPACT_FIELDS = ("impact_time", "velocity_before", "velocity_after",
                  "energy_before", "energy_after", "impulse")
 N_IMPACT_FIELDS = len(IMPACT_FIELDS)
+STICK_FIELDS = ("stick_start", "stick_end", "stick_force_start", "stick_force_release")
+N_STICK_FIELDS = len(STICK_FIELDS)
+MAX_CONTACT_DECISIONS = 64     # consecutive stick/fly decisions without progress -> chatter
+GAP_NOISE = 16.0 * 2.220446049250313e-16
 
 MAX_ROOT_ITERATIONS = 200
 MAX_GRAZE_ITERATIONS = 40
@@ -37,6 +49,14 @@ def _dot(a, b):
     s = 0.0
     for j in range(a.shape[0]):
         s += a[j] * b[j]
+    return s
+
+
+@kernel
+def _abs_dot(a, b):
+    s = 0.0
+    for j in range(a.shape[0]):
+        s += abs(a[j] * b[j])
     return s
 
 
@@ -59,44 +79,129 @@ def _emit_samples(k, t_limit, sample_times, samples, t0, ph0, eta0, deta0, fm):
 
 
 @kernel
+def _refine_gap_root(lo, hi, g_lo, g_hi, t0, ph0, eta0, deta0, fm, phi_i, time_rtol,
+                     t_scale, eb, db):
+    """Root of g in [lo, hi] (g_lo < 0 < g_hi) into (eb, db); returns (time, ok, iterations)."""
+    x = hi - g_hi * (hi - lo) / (g_hi - g_lo)
+    for it in range(MAX_ROOT_ITERATIONS):
+        flight_state(x - t0, ph0, eta0, deta0, fm, eb, db)
+        g = _dot(phi_i, eb) - 1.0
+        if g == 0.0:
+            return x, True, it + 1
+        if g < 0.0:
+            lo = x
+        else:
+            hi = x
+        xn = newton_bisect_step(x, g, _dot(phi_i, db), lo, hi)
+        xtol = time_rtol * (abs(xn) + t_scale)
+        if abs(xn - x) <= xtol or hi - lo <= xtol:
+            flight_state(xn - t0, ph0, eta0, deta0, fm, eb, db)
+            return xn, True, it + 2
+        x = xn
+    return x, False, MAX_ROOT_ITERATIONS
+
+
+@kernel
+def _accumulation_point(t, t1, t2, t3):
+    """Where impacts t3 < t2 < t1 <= t shrinking geometrically accumulate; t if they do not.
+
+    The held phase starts at t (the bounces left are below the penetration tolerance); the
+    reported stick start is the Zeno point t1 + d1 r / (1 - r), r = d1 / d2, which lies
+    within a few bounce times of t.
+    """
+    d1 = t1 - t2
+    d2 = t2 - t3
+    if not (d1 > 0.0 and d2 > 0.0 and t - t1 <= d1):
+        return t
+    r = d1 / d2
+    if not (0.0 < r < 0.95):
+        return t
+    return max(t, t1 + d1 * r / (1.0 - r))
+
+
+@kernel
+def _project_to_stop(e, d, phi_i, unit_u, omega):
+    """Put the state exactly on the stop with zero normal velocity; returns the energy removed."""
+    before = modal_energy(e, d, omega)
+    gap = _dot(phi_i, e) - 1.0
+    v = _dot(phi_i, d)
+    for j in range(e.shape[0]):
+        e[j] -= phi_i[j] * gap / unit_u
+        d[j] -= phi_i[j] * v / unit_u
+    return before - modal_energy(e, d, omega)
+
+
+@kernel
+def _held_state(t, t0, ph0, eta0, deta0, fm, t_s, z0, sm, forced, touching, eta_star, basis,
+                zt, e_out, d_out):
+    """Full state while sticking: free modes fly from the flight base, touching ones from z."""
+    flight_state(t - t0, ph0, eta0, deta0, fm, e_out, d_out)
+    stick_propagate(t - t_s, t_s, z0, sm, fm[4], forced, zt)
+    stick_state(zt, sm, touching, eta_star, basis, e_out, d_out)
+
+
+@kernel
 def run_exact(omega, decay, omega_d, phi_i, b, forcing_omega, forced,
               law, restitution, colloc, unit_u,
+              touching, stick_basis, stick_eta_star, stick_vectors, stick_matrices,
+              stick_l0, stick_beta,
               eta, deta, t_start, t_end, t_record,
-              sample_times, samples, impacts,
+              sample_times, samples, impacts, sticks,
               penetration_tol, time_rtol, chatter_velocity_tol, grazing_window,
               max_impacts, max_steps, counters):
     """Simulate from (eta, deta) at t_start up to t_end or a stopping status.
 
     On return ``eta``/``deta`` hold the state at ``counters[0]`` (the time reached),
-    ``impacts[:counters[2]]`` the recorded impacts (those at t >= t_record) and
+    ``impacts[:counters[2]]`` the recorded impacts (those at t >= t_record),
+    ``sticks[:counters[9]]`` the sticking intervals (STICK_FIELDS; an interval still open at
+    the end has stick_end = t_reached and a positive release force) and
     ``samples[:counters[3]]`` the modal state (eta, eta') at ``sample_times``.
     """
     n = omega.shape[0]
     cap = impacts.shape[0]
+    stick_cap = sticks.shape[0]
     abs_b = np.abs(b) if forced else np.zeros(n)
     wfac = omega + 2.0 * decay
     t_scale = 1.0 / omega.max()
+    fm = flight_model(omega, decay, omega_d, b, forcing_omega, forced)
+    sm = stick_model(stick_vectors, stick_matrices, forcing_omega)
+    m2 = stick_vectors.shape[1]
+    lam_allow = penetration_tol * (abs(stick_l0) + abs(stick_beta) + 1.0)
 
-    eta0 = eta.copy()          # segment base (state just after the last impact)
+    eta0 = eta.copy()          # flight base (state at the last impact / phase change)
     deta0 = deta.copy()
     ea = eta.copy()            # accepted point
     da = deta.copy()
     eb = np.empty(n)           # trial point
     db = np.empty(n)
-    ec = np.empty(n)           # scratch (grazing refinement)
+    ec = np.empty(n)           # scratch
     dc = np.empty(n)
     work = np.empty(n)
+    z0 = np.zeros(m2, dtype=np.complex128)     # stick base (at t_s)
+    za = np.zeros(m2, dtype=np.complex128)
+    zb = np.zeros(m2, dtype=np.complex128)
+    zt = np.zeros(m2, dtype=np.complex128)     # scratch (samples)
 
-    fm = flight_model(omega, decay, omega_d, b, forcing_omega, forced)
     t0 = t_start
     ph0 = forcing_phase(forcing_omega, t0)
     t_a = t_start
     g_a = _dot(phi_i, ea) - 1.0
     dg_a = _dot(phi_i, da)
     h_prev = min(t_end - t_start, 2.0 * math.pi / omega.min())
+    holding = False
+    t_s = t_start
+    lam_a = 0.0
+    dlam_a = 0.0
+    lam_start = 0.0
+    stick_reported = t_start   # stick_start as reported: the accumulation point when known
+    decisions = 0
+    t_imp1 = -math.inf         # the last three impact times (accumulation extrapolation)
+    t_imp2 = -math.inf
+    t_imp3 = -math.inf
 
     n_impacts = 0
     n_rec = 0
+    n_stick = 0
     steps = 0
     root_iters = 0
     min_v = math.inf
@@ -109,6 +214,77 @@ def run_exact(omega, decay, omega_d, phi_i, b, forcing_omega, forced,
         if steps >= max_steps:
             status = st.MAX_STEPS
             break
+        steps += 1
+        if holding:
+            horizon = min(2.0 * h_prev, t_end - t_a)
+            bound = stick_force_bound(za, sm, stick_beta, forcing_omega, horizon)
+            h = _quadratic_step(-lam_a, -dlam_a, bound, lam_allow, horizon)
+            t_b = t_end if h >= t_end - t_a else t_a + h
+            if t_b <= t_a:
+                t_b = np.nextafter(t_a, math.inf)
+            stick_propagate(t_b - t_s, t_s, z0, sm, forcing_omega, forced, zb)
+            lam_b, dlam_b = stick_force(t_b, zb, sm, stick_l0, stick_beta, forcing_omega)
+            if not math.isfinite(lam_b):
+                status = st.NONFINITE
+                break
+            t_hit = t_b
+            if lam_b < 0.0:
+                # release inside [t_a, t_b]: safeguarded Newton on lam
+                lo = t_a
+                hi = t_b
+                x = lo + lam_a * (hi - lo) / (lam_a - lam_b)
+                for it in range(MAX_ROOT_ITERATIONS):
+                    root_iters += 1
+                    stick_propagate(x - t_s, t_s, z0, sm, forcing_omega, forced, zb)
+                    lam, dlam = stick_force(x, zb, sm, stick_l0, stick_beta, forcing_omega)
+                    if lam > 0.0:
+                        lo = x
+                    else:
+                        hi = x
+                    xn = newton_bisect_step(x, lam, dlam, lo, hi)
+                    xtol = time_rtol * (abs(xn) + t_scale)
+                    if lam == 0.0 or abs(xn - x) <= xtol or hi - lo <= xtol:
+                        break
+                    x = xn
+                t_hit = x
+                lam_b = lam
+            while k < sample_times.shape[0] and sample_times[k] <= t_hit:
+                _held_state(sample_times[k], t0, ph0, eta0, deta0, fm, t_s, z0, sm, forced,
+                            touching, stick_eta_star, stick_basis, zt, samples[k, :n],
+                            samples[k, n:])
+                k += 1
+            if lam_b >= 0.0 and t_hit == t_b and not (t_b >= t_end):
+                h_prev = t_b - t_a
+                t_a = t_b
+                lam_a = lam_b
+                dlam_a = dlam_b
+                for q in range(m2):
+                    za[q] = zb[q]
+                continue
+            # release at t_hit (or the end of the run while still held)
+            _held_state(t_hit, t0, ph0, eta0, deta0, fm, t_s, z0, sm, forced, touching,
+                        stick_eta_star, stick_basis, zb, ea, da)
+            sticks[n_stick, 0] = stick_reported
+            sticks[n_stick, 1] = t_hit
+            sticks[n_stick, 2] = lam_start
+            sticks[n_stick, 3] = lam_b
+            n_stick += 1
+            t_a = t_hit
+            if t_hit >= t_end and lam_b >= 0.0:
+                break
+            lost += _project_to_stop(ea, da, phi_i, unit_u, omega)
+            holding = False
+            t0 = t_hit
+            ph0 = forcing_phase(forcing_omega, t0)
+            for j in range(n):
+                eta0[j] = ea[j]
+                deta0[j] = da[j]
+            g_a = 0.0
+            dg_a = 0.0
+            decisions = 0
+            continue
+
+        contact = False        # decide between sticking and flying at (t_a, ea, da)?
         if g_a >= 0.0 and dg_a > 0.0:
             # touching the stop and moving into it: the impact is now
             t_star = t_a
@@ -123,97 +299,117 @@ def run_exact(omega, decay, omega_d, phi_i, b, forcing_omega, forced,
             if t_b <= t_a:
                 t_b = np.nextafter(t_a, math.inf)
             flight_state(t_b - t0, ph0, eta0, deta0, fm, eb, db)
-            steps += 1
             g_b = _dot(phi_i, eb) - 1.0
             dg_b = _dot(phi_i, db)
             if not (math.isfinite(g_b) and math.isfinite(dg_b)):
                 status = st.NONFINITE
                 break
-            if g_b <= 0.0:
+            at_stop = g_a >= -GAP_NOISE * (1.0 + _abs_dot(phi_i, ea))
+            noise_b = GAP_NOISE * (1.0 + _abs_dot(phi_i, eb))
+            if g_b <= 0.0 or (at_stop and g_b <= noise_b):
                 k = _emit_samples(k, t_b, sample_times, samples, t0, ph0, eta0, deta0, fm)
                 if dg_a > 0.0 and dg_b <= 0.0 and max(g_a, g_b) > -margin:
                     margin = min(margin, -_refine_maximum(
                         t_a, t_b, dg_a, dg_b, t0, ph0, eta0, deta0, fm, phi_i, ec, dc))
-                h = t_b - t_a
+                h_prev = t_b - t_a
                 t_a = t_b
                 g_a = g_b
                 dg_a = dg_b
                 for j in range(n):
                     ea[j] = eb[j]
                     da[j] = db[j]
-                h_prev = h
+                if g_a < -noise_b:
+                    decisions = 0
                 continue
-            if g_a >= 0.0:
+            if at_stop:
                 # back into the stop within one certified step of leaving it
-                status = st.CHATTER
-                break
-            # bracket [t_a, t_b]: refine the root into (eb, db)
-            lo = t_a
-            hi = t_b
-            x = hi - g_b * (hi - lo) / (g_b - g_a)
-            converged = False
-            for it in range(MAX_ROOT_ITERATIONS):
-                root_iters += 1
-                flight_state(x - t0, ph0, eta0, deta0, fm, eb, db)
-                g = _dot(phi_i, eb) - 1.0
-                dg = _dot(phi_i, db)
-                if g == 0.0:
-                    converged = True
+                contact = True
+                t_star = t_a
+            else:
+                t_star, ok, its = _refine_gap_root(t_a, t_b, g_a, g_b, t0, ph0, eta0, deta0,
+                                                   fm, phi_i, time_rtol, t_scale, eb, db)
+                root_iters += its
+                if not ok:
+                    status = st.ROOT_FAILED
                     break
-                if g < 0.0:
-                    lo = x
-                else:
-                    hi = x
-                xn = newton_bisect_step(x, g, dg, lo, hi)
-                xtol = time_rtol * (abs(xn) + t_scale)
-                if abs(xn - x) <= xtol or hi - lo <= xtol:
-                    x = xn
-                    flight_state(x - t0, ph0, eta0, deta0, fm, eb, db)
-                    converged = True
-                    break
-                x = xn
-            if not converged:
-                status = st.ROOT_FAILED
+        if not contact:
+            # the impact at t_star, pre-impact state in (eb, db)
+            if t_star >= t_record and n_rec >= cap:
+                status = st.CAPACITY
                 break
-            t_star = x
-        # the impact at t_star, pre-impact state in (eb, db)
-        if t_star >= t_record and n_rec >= cap:
-            status = st.CAPACITY
-            break
-        k = _emit_samples(k, t_star, sample_times, samples, t0, ph0, eta0, deta0, fm)
-        v_minus = _dot(phi_i, db)
-        e_minus = modal_energy(eb, db, omega)
-        p = apply_impact(law, db, phi_i, unit_u, restitution, colloc, work, v_minus)
-        v_plus = _dot(phi_i, db)
-        e_plus = modal_energy(eb, db, omega)
-        if t_star >= t_record:
-            impacts[n_rec, 0] = t_star
-            impacts[n_rec, 1] = v_minus
-            impacts[n_rec, 2] = v_plus
-            impacts[n_rec, 3] = e_minus
-            impacts[n_rec, 4] = e_plus
-            impacts[n_rec, 5] = p
-            n_rec += 1
-        n_impacts += 1
-        lost += e_minus - e_plus
-        min_v = min(min_v, v_minus)
-        t0 = t_star
-        ph0 = forcing_phase(forcing_omega, t0)
-        t_a = t_star
-        for j in range(n):
-            eta0[j] = eb[j]
-            deta0[j] = db[j]
-            ea[j] = eb[j]
-            da[j] = db[j]
-        g_a = _dot(phi_i, ea) - 1.0
-        dg_a = v_plus
-        if v_minus <= chatter_velocity_tol * math.sqrt(2.0 * unit_u * e_minus):
+            k = _emit_samples(k, t_star, sample_times, samples, t0, ph0, eta0, deta0, fm)
+            v_minus = _dot(phi_i, db)
+            e_minus = modal_energy(eb, db, omega)
+            p = apply_impact(law, db, phi_i, unit_u, restitution, colloc, work, v_minus)
+            v_plus = _dot(phi_i, db)
+            e_plus = modal_energy(eb, db, omega)
+            if t_star >= t_record:
+                impacts[n_rec, 0] = t_star
+                impacts[n_rec, 1] = v_minus
+                impacts[n_rec, 2] = v_plus
+                impacts[n_rec, 3] = e_minus
+                impacts[n_rec, 4] = e_plus
+                impacts[n_rec, 5] = p
+                n_rec += 1
+            n_impacts += 1
+            t_imp3 = t_imp2
+            t_imp2 = t_imp1
+            t_imp1 = t_star
+            lost += e_minus - e_plus
+            min_v = min(min_v, v_minus)
+            t0 = t_star
+            ph0 = forcing_phase(forcing_omega, t0)
+            t_a = t_star
+            for j in range(n):
+                eta0[j] = eb[j]
+                deta0[j] = db[j]
+                ea[j] = eb[j]
+                da[j] = db[j]
+            g_a = _dot(phi_i, ea) - 1.0
+            dg_a = v_plus
+            if n_impacts >= max_impacts:
+                status = st.MAX_IMPACTS
+                break
+            curvature = abs(_gap_curvature(t_star, ea, da, fm, phi_i))
+            contact = (restitution == 0.0
+                       or v_minus <= chatter_velocity_tol * math.sqrt(2.0 * unit_u * e_minus)
+                       or v_minus * v_minus <= 2.0 * curvature * penetration_tol)
+            if not contact:
+                decisions = 0
+                continue
+        # contact decision at t_star with the state (ea, da) there
+        decisions += 1
+        if decisions > MAX_CONTACT_DECISIONS:
             status = st.CHATTER
             break
-        if n_impacts >= max_impacts:
-            status = st.MAX_IMPACTS
+        if n_stick >= stick_cap:
+            status = st.CAPACITY
             break
+        lost += _project_to_stop(ea, da, phi_i, unit_u, omega)
+        t0 = t_star
+        ph0 = forcing_phase(forcing_omega, t0)
+        for j in range(n):
+            eta0[j] = ea[j]
+            deta0[j] = da[j]
+        g_a = 0.0
+        dg_a = 0.0
+        lam = _gap_curvature(t_star, ea, da, fm, phi_i) / unit_u
+        if lam > 0.0:
+            holding = True
+            t_s = t_star
+            stick_coordinates(ea, da, touching, stick_eta_star, stick_basis, sm, z0)
+            for q in range(m2):
+                za[q] = z0[q]
+            lam_a, dlam_a = stick_force(t_s, z0, sm, stick_l0, stick_beta, forcing_omega)
+            lam_start = lam_a
+            stick_reported = _accumulation_point(t_star, t_imp1, t_imp2, t_imp3)
+        elif decisions >= 2:
+            h_prev *= 0.25     # re-entered the stop at once: creep forward with shorter steps
 
+    if holding and t_a < t_end:
+        # stopped early while held: report the held state
+        _held_state(t_a, t0, ph0, eta0, deta0, fm, t_s, z0, sm, forced, touching,
+                    stick_eta_star, stick_basis, zb, ea, da)
     for j in range(n):
         eta[j] = ea[j]
         deta[j] = da[j]
@@ -226,6 +422,7 @@ def run_exact(omega, decay, omega_d, phi_i, b, forcing_omega, forced,
     counters[6] = margin
     counters[7] = lost
     counters[8] = root_iters
+    counters[9] = n_stick
     return status
 
 

@@ -26,9 +26,8 @@ NAMES = {
 MESSAGES = {
     OK: "reached t_end",
     CHATTER: (
-        "impacts accumulate (chatter): the pre-impact velocity fell below "
-        "solver.chatter_velocity_tol times the velocity scale; the run stops at that time "
-        "(a sticking phase is not modelled yet)"
+        "contact could not be resolved: the beam re-entered the stop repeatedly at one instant "
+        "although the contact force would not hold it; the run stops at that time"
     ),
     MAX_IMPACTS: "stopped after solver.max_impacts impacts; raise it to go on",
     MAX_STEPS: "stopped after solver.max_steps steps; raise it to go on",

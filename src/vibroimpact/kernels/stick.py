@@ -1,0 +1,125 @@
+"""The sticking phase: the beam held on the stop, w(x_i) = 1 and w'(x_i) = 0, closed form.
+
+With the touching modes (phi_j(x_i) != 0) written as eta = eta* + Q xi (Q an orthonormal basis
+of phi(x_i)'s complement, eta* = phi/U), the held beam is the linear system
+s' = A s + f0 + f1 sin(Omega t), s = (xi, xi').  ``sticking.stick_system`` diagonalises it
+once per scene, A = V diag(d) V^-1, so that z = V^-1 s obeys z' = d z + g0 + g1 sin(Omega t):
+each z_k is propagated exactly with the same phi1-stable Duhamel terms as the flight, and
+the contact force lam(t) = l0 + Re(c . z) + beta sin(Omega t) (lam > 0 pushes the beam off
+the stop) is released where it falls to zero, located with a certified bound as impacts are.
+
+Packed float64 inputs (built in Python): ``vectors`` rows = d.re, d.im, g0.re, g0.im, g1.re,
+g1.im, c.re, c.im (each of length 2m); ``matrices`` = V.re, V.im, Vinv.re, Vinv.im (2m x 2m).
+"""
+
+import math
+
+import numpy as np
+
+from ._jit import kernel
+from .flight import _duhamel_j
+
+
+@kernel
+def stick_model(vectors, matrices, forcing_omega):
+    """Unpack the stick system into complex arrays plus its Duhamel constants."""
+    d = vectors[0] + 1j * vectors[1]
+    g0 = vectors[2] + 1j * vectors[3]
+    g1 = vectors[4] + 1j * vectors[5]
+    c = vectors[6] + 1j * vectors[7]
+    v = matrices[0] + 1j * matrices[1]
+    vinv = matrices[2] + 1j * matrices[3]
+    m2 = d.shape[0]
+    consts = np.zeros((6, m2), dtype=np.complex128)   # inv/dist for Omega' = 0, +Omega, -Omega
+    for k in range(m2):
+        for r, w in enumerate((0.0, forcing_omega, -forcing_omega)):
+            diff = d[k] - 1j * w
+            consts[2 * r + 1, k] = abs(diff)
+            if diff != 0.0:
+                consts[2 * r, k] = 1.0 / diff
+    return (d, g0, g1, c, v, vinv, consts)
+
+
+@kernel
+def stick_coordinates(eta, deta, touching, eta_star, basis, sm, z_out):
+    """z = V^-1 (Q^T (eta - eta*), Q^T eta') for the touching modes."""
+    vinv = sm[5]
+    m = basis.shape[1]
+    s = np.zeros(2 * m)
+    for r in range(m):
+        for j in range(eta.shape[0]):
+            if touching[j] != 0.0:
+                s[r] += basis[j, r] * (eta[j] - eta_star[j])
+                s[m + r] += basis[j, r] * deta[j]
+    for k in range(2 * m):
+        acc = 0.0 + 0.0j
+        for r in range(2 * m):
+            acc += vinv[k, r] * s[r]
+        z_out[k] = acc
+
+
+@kernel
+def stick_propagate(h, t0, z0, sm, forcing_omega, forced, z_out):
+    """z(t0 + h) from z0 at t0 (exact, resonance-safe)."""
+    d, g0, g1, c, v, vinv, consts = sm
+    if forced:
+        e_p = complex(math.cos(forcing_omega * h), math.sin(forcing_omega * h))
+        e_m = e_p.conjugate()
+        ph = complex(math.cos(forcing_omega * t0), math.sin(forcing_omega * t0))
+    for k in range(d.shape[0]):
+        e_d = np.exp(d[k] * h)
+        zk = e_d * z0[k] + g0[k] * _duhamel_j(d[k], e_d, 1.0 + 0.0j, 0.0j, consts[0, k],
+                                                consts[1, k].real, h)
+        if forced:
+            jp = _duhamel_j(d[k], e_d, e_p, 1j * forcing_omega, consts[2, k], consts[3, k].real, h)
+            jm = _duhamel_j(d[k], e_d, e_m, -1j * forcing_omega, consts[4, k], consts[5, k].real, h)
+            zk += g1[k] * (ph * jp - ph.conjugate() * jm) / 2j
+        z_out[k] = zk
+
+
+@kernel
+def stick_force(t, z, sm, l0, beta, forcing_omega):
+    """(lam, lam') at time t from z(t)."""
+    d, g0, g1, c, v, vinv, consts = sm
+    s = math.sin(forcing_omega * t)
+    lam = l0 + beta * s
+    dlam = beta * forcing_omega * math.cos(forcing_omega * t)
+    for k in range(d.shape[0]):
+        lam += (c[k] * z[k]).real
+        dlam += (c[k] * (d[k] * z[k] + g0[k] + g1[k] * s)).real
+    return lam, dlam
+
+
+@kernel
+def stick_force_bound(z, sm, beta, forcing_omega, horizon):
+    """M >= |lam''| over [t, t + horizon]: |z_k| grows at most by (|g0_k| + |g1_k|) H."""
+    d, g0, g1, c, v, vinv, consts = sm
+    m = abs(beta) * forcing_omega * forcing_omega
+    for k in range(d.shape[0]):
+        ad = abs(d[k])
+        push = abs(g0[k]) + abs(g1[k])
+        m += abs(c[k]) * (ad * ad * (abs(z[k]) + push * horizon) + ad * push
+                          + abs(g1[k]) * forcing_omega)
+    return m
+
+
+@kernel
+def stick_state(z, sm, touching, eta_star, basis, eta_out, deta_out):
+    """Write eta, eta' of the touching modes from z (the others are left untouched)."""
+    v = sm[4]
+    m = basis.shape[1]
+    s = np.zeros(2 * m)
+    for r in range(2 * m):
+        acc = 0.0
+        for k in range(2 * m):
+            acc += (v[r, k] * z[k]).real
+        s[r] = acc
+    for j in range(eta_out.shape[0]):
+        if touching[j] != 0.0:
+            e = eta_star[j]
+            de = 0.0
+            for r in range(m):
+                e += basis[j, r] * s[r]
+                de += basis[j, r] * s[m + r]
+            eta_out[j] = e
+            deta_out[j] = de

@@ -1,0 +1,81 @@
+"""Build the sticking-phase system of a scene (numpy, once per scene; see kernels/stick.py).
+
+The held beam keeps its modal damping operator C = diag(2 zeta omega): with it the projected
+system is not classically damped, so it is diagonalised in state space (complex modes).
+The touching modes' constrained frequencies strictly interlace the free ones, so the
+eigenvalues are distinct and V is well conditioned; modes with phi_j(x_i) = 0 do not feel the
+stop and keep flying.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+import scipy.linalg
+
+MAX_EIGENVECTOR_CONDITION = 1e10
+
+
+@dataclass(frozen=True)
+class StickSystem:
+    touching: np.ndarray    # (n,) 1.0 where phi_j(x_i) != 0
+    basis: np.ndarray       # (n, m) orthonormal complement of phi within the touching modes
+    eta_star: np.ndarray    # (n,) phi / U on the touching modes
+    vectors: np.ndarray     # (8, 2m) d, g0, g1, c (re, im)
+    matrices: np.ndarray    # (4, 2m, 2m) V, V^-1 (re, im)
+    l0: float               # constant part of the contact force
+    beta: float             # its direct forcing coefficient (times sin(Omega t))
+
+
+@lru_cache(maxsize=64)
+def _held_beam(phi_key, omega_key, zeta):
+    """Eigen-decomposition of the held beam (depends on stop position, modes and damping only)."""
+    phi = np.array(phi_key)
+    omega = np.array(omega_key)
+    touch = phi != 0.0
+    pt = phi[touch]
+    nt = pt.size
+    q = scipy.linalg.null_space(pt[None, :]) if nt > 1 else np.zeros((1, 0))
+    k = np.diag(omega[touch] ** 2)
+    c = np.diag(2.0 * zeta * omega[touch])
+    m = nt - 1
+    a = np.zeros((2 * m, 2 * m))
+    a[:m, m:] = np.eye(m)
+    a[m:, :m] = -q.T @ k @ q
+    a[m:, m:] = -q.T @ c @ q
+    d, v = np.linalg.eig(a) if m else (np.zeros(0, complex), np.zeros((0, 0), complex))
+    if m and np.linalg.cond(v) > MAX_EIGENVECTOR_CONDITION:
+        raise ValueError(f"the sticking phase of this scene is ill-conditioned (eigenvector "
+                         f"condition {np.linalg.cond(v):.3g}); reduce beam.damping or beam.modes")
+    vinv = np.linalg.inv(v) if m else v
+    return touch, q, k, c, d, v, vinv
+
+
+def stick_system(phi_impact, omega, zeta, modal_force):
+    """The StickSystem of the active modes (arrays in the order of the Model's modes)."""
+    touch, q, k, c, d, v, vinv = _held_beam(tuple(phi_impact), tuple(omega), float(zeta))
+    n = phi_impact.size
+    pt = phi_impact[touch]
+    u = float(pt @ pt)
+    m = q.shape[1]
+    eta_star_t = pt / u
+    f0 = np.concatenate([np.zeros(m), -q.T @ k @ eta_star_t])
+    f1 = np.concatenate([np.zeros(m), q.T @ modal_force[touch]])
+    ell = np.concatenate([-(pt @ k @ q), -(pt @ c @ q)]) / u
+    g0 = vinv @ f0
+    g1 = vinv @ f1
+    cvec = v.T @ ell
+    basis = np.zeros((n, m))
+    basis[touch] = q
+    eta_star = np.zeros(n)
+    eta_star[touch] = eta_star_t
+    vectors = np.ascontiguousarray(np.vstack([d.real, d.imag, g0.real, g0.imag, g1.real, g1.imag,
+                                              cvec.real, cvec.imag]).reshape(8, 2 * m))
+    matrices = np.ascontiguousarray(np.stack([v.real, v.imag, vinv.real, vinv.imag]).reshape(4, 2 * m, 2 * m))
+    return StickSystem(
+        touching=touch.astype(np.float64), basis=np.ascontiguousarray(basis), eta_star=eta_star,
+        vectors=vectors, matrices=matrices,
+        l0=float(-(pt @ k @ eta_star_t) / u), beta=float(pt @ modal_force[touch] / u),
+    )

@@ -1,0 +1,116 @@
+"""Sticking: accumulating impacts hand over to the held beam, released where the contact force
+vanishes; checked against the geometric series of the impacts and a naive constrained
+integration (tests/naive.py)."""
+
+import math
+
+import numpy as np
+import pytest
+
+import vibroimpact as vi
+from vibroimpact.scene import scene_from_dict, with_value
+from vibroimpact.simulate import prepare, run
+
+import naive
+
+W1 = math.pi**2
+
+
+def push_scene(t_end=2 * math.pi, restitution=0.8, damping=0.0, sample_dt=None):
+    """The slow strong push of issue 5: F = 200, omega = 1, from rest."""
+    d = {"beam": {"modes": 4, "damping": damping}, "obstacle": {"x": 0.5, "restitution": restitution},
+         "forcing": {"amplitude": 200.0, "x": 0.5, "omega": 1.0}, "solver": {"t_end": t_end}}
+    if sample_dt:
+        d["output"] = {"sample_dt": sample_dt}
+    return scene_from_dict(d)
+
+
+@pytest.fixture(scope="module")
+def push():
+    return vi.simulate(push_scene(sample_dt=1e-3))
+
+
+def test_slow_push_sticks_instead_of_chattering(push):
+    assert push.attrs["status"] == "ok"
+    assert push.sizes["stick"] >= 1
+    start = push.stick_start.values[0]
+    assert 0.8 < start < 0.9
+    assert push.stick_end.values[0] > start + 1.0          # held for a long part of the period
+    assert np.all(push.stick_force_start.values > 0)
+    assert np.all(np.abs(push.stick_force_release.values) < 1e-9 * push.stick_force_start.values)
+    assert np.max(push.w.values) <= 1 + 1e-12              # never through the stop
+    held = (push.time.values > start + 1e-3) & (push.time.values < push.stick_end.values[0] - 1e-3)
+    np.testing.assert_allclose(push.w.values[held], 1.0, atol=1e-12)
+    np.testing.assert_allclose(push.w_dot.values[held], 0.0, atol=1e-9)
+
+
+def test_stick_start_is_the_accumulation_point(push):
+    start = push.stick_start.values[0]
+    t = push.impact_time.values
+    t = t[t <= start]
+    gaps = np.diff(t)[-4:]
+    ratios = gaps[1:] / gaps[:-1]
+    np.testing.assert_allclose(ratios, 0.8, rtol=1e-3)     # intervals shrink by R
+    r = ratios[-1]
+    accumulation = t[-1] + gaps[-1] * r / (1 - r)
+    assert abs(start - accumulation) < 1e-8
+
+
+def test_release_matches_naive_constrained_dynamics(push):
+    scene = push_scene()
+    start = push.stick_start.values[0]
+    model = prepare(scene)
+    held = run(model, scene, start + 1e-6)                 # the held state just after sticking
+    assert held.sticks.shape[0] == 1 and held.sticks[0, 3] > 0   # still held at that time
+    release, force = naive.naive_held_release(4, 0.5, held.eta, held.deta, start + 1e-6,
+                                              2 * math.pi, F=200.0, x_f=0.5, Omega=1.0)
+    assert force > 0
+    assert abs(push.stick_end.values[0] - release) < 1e-8
+
+
+def test_damped_push_sticks_and_releases_like_the_reference():
+    scene = push_scene(damping=0.02)
+    ds = vi.simulate(scene)
+    assert ds.attrs["status"] == "ok" and ds.sizes["stick"] >= 1
+    start = ds.stick_start.values[0]
+    held = run(prepare(scene), scene, start + 1e-6)
+    release, _ = naive.naive_held_release(4, 0.5, held.eta, held.deta, start + 1e-6, 2 * math.pi,
+                                          F=200.0, x_f=0.5, Omega=1.0, zeta=0.02)
+    assert abs(ds.stick_end.values[0] - release) < 1e-8
+
+
+@pytest.mark.parametrize("forced", [False, True])
+def test_restitution_zero(forced):
+    """R = 0: every impact leads at once to sticking or to release; never a hang."""
+    d = {"beam": {"modes": 4}, "obstacle": {"x": 0.5, "restitution": 0.0}, "solver": {"t_end": 3.0},
+         "output": {"sample_dt": 1e-3}}
+    if forced:
+        d["forcing"] = {"amplitude": 72.0, "x": 0.5, "omega": 1.63 * W1}
+    else:
+        d["initial"] = {"displacement": [-1.01]}
+    ds = vi.simulate(scene_from_dict(d))
+    assert ds.attrs["status"] == "ok"
+    assert ds.sizes["impact"] >= 1
+    np.testing.assert_allclose(ds.velocity_after.values, 0.0, atol=1e-12)
+    assert np.max(ds.w.values) <= 1 + 1e-12
+    if not forced:
+        # free, R = 0: the first impact stops the beam at x_i; the held beam's internal
+        # vibration pulls it off again only when the contact force reaches zero
+        assert ds.attrs["energy_final"] < ds.attrs["energy_initial"]
+
+
+def test_chaotic_forced_case_runs_to_200_without_chatter():
+    scene = scene_from_dict({"beam": {"modes": 4}, "obstacle": {"x": 0.5, "restitution": 0.8},
+                             "forcing": {"amplitude": 72.0, "x": 0.5, "omega": 1.5 * W1},
+                             "solver": {"t_end": 200.0}})
+    ds = vi.simulate(scene)
+    assert ds.attrs["status"] == "ok"
+    assert ds.attrs["t_reached"] == 200.0
+    assert ds.sizes["stick"] >= 1
+    assert ds.sizes["impact"] < scene.solver.max_impacts
+
+
+def test_impact_cap_still_applies():
+    ds = vi.simulate(with_value(push_scene(), "solver.max_impacts", 30))
+    assert ds.attrs["status"] == "max_impacts"
+    assert ds.sizes["impact"] == 30
