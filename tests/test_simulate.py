@@ -62,7 +62,8 @@ def test_energy_loss_per_impact_is_the_identity(restitution):
     assert ds.attrs["unit_velocity"] == pytest.approx(4.0, rel=1e-15)
     if restitution < 1:
         np.testing.assert_allclose(loss, expected, rtol=1e-12, atol=1e-12 * ds.energy_before.values.max())
-    np.testing.assert_allclose(ds.velocity_after.values, -restitution * v, rtol=1e-13, atol=1e-14)
+    np.testing.assert_allclose(ds.velocity_after.values, -restitution * v, rtol=1e-13,
+                               atol=1e-14 * np.abs(v).max())   # v+ = v- - (1+R) v-: rounding of v-
     np.testing.assert_allclose(ds.impulse.values, -(1 + restitution) * v / 4.0, rtol=1e-14)
 
 

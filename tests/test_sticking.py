@@ -45,15 +45,21 @@ def test_slow_push_sticks_instead_of_chattering(push):
 
 
 def test_stick_start_is_the_accumulation_point(push):
+    """Impact intervals shrink by ~R; their geometric series, summed from well-resolved
+    impacts (v- above 1e-4 of the largest), ends where the engine starts sticking.  The
+    ratio drifts by ~1e-3 as the push changes, so the series predicts the end to ~1e-6."""
     start = push.stick_start.values[0]
-    t = push.impact_time.values
-    t = t[t <= start]
-    gaps = np.diff(t)[-4:]
-    ratios = gaps[1:] / gaps[:-1]
-    np.testing.assert_allclose(ratios, 0.8, rtol=1e-3)     # intervals shrink by R
+    before = push.impact_time.values <= start
+    t = push.impact_time.values[before]
+    v = push.velocity_before.values[before]
+    resolved = np.flatnonzero(v > 1e-4 * v.max())[-4:]
+    gaps = t[resolved[1:]] - t[resolved[1:] - 1]
+    ratios = gaps / (t[resolved[1:] - 1] - t[resolved[1:] - 2])
+    np.testing.assert_allclose(ratios, 0.8, rtol=3e-3)     # intervals shrink by ~R (the push drifts)
     r = ratios[-1]
-    accumulation = t[-1] + gaps[-1] * r / (1 - r)
-    assert abs(start - accumulation) < 1e-8
+    accumulation = t[resolved[-1]] + gaps[-1] * r / (1 - r)
+    assert abs(start - accumulation) < 2e-6
+    assert start >= t[-1]                                 # after every impact it absorbed
 
 
 def test_release_matches_naive_constrained_dynamics(push):
@@ -99,18 +105,39 @@ def test_restitution_zero(forced):
         assert ds.attrs["energy_final"] < ds.attrs["energy_initial"]
 
 
-def test_chaotic_forced_case_runs_to_200_without_chatter():
-    scene = scene_from_dict({"beam": {"modes": 4}, "obstacle": {"x": 0.5, "restitution": 0.8},
-                             "forcing": {"amplitude": 72.0, "x": 0.5, "omega": 1.5 * W1},
-                             "solver": {"t_end": 200.0}})
-    ds = vi.simulate(scene)
-    assert ds.attrs["status"] == "ok"
-    assert ds.attrs["t_reached"] == 200.0
-    assert ds.sizes["stick"] >= 1
-    assert ds.sizes["impact"] < scene.solver.max_impacts
+def test_chaotic_forced_cases_run_to_200_and_stick_somewhere():
+    """The paper's forcing with R = 0.8 between 1.1 and 1.5 pi^2 is chaotic: when sticking
+    happens depends on the last digits, so check the band, not one run."""
+    sticks = 0
+    for factor in [1.1, 1.2, 1.3, 1.4, 1.5]:
+        scene = scene_from_dict({"beam": {"modes": 4}, "obstacle": {"x": 0.5, "restitution": 0.8},
+                                 "forcing": {"amplitude": 72.0, "x": 0.5, "omega": factor * W1},
+                                 "solver": {"t_end": 200.0}})
+        ds = vi.simulate(scene)
+        assert ds.attrs["status"] == "ok", factor
+        assert ds.attrs["t_reached"] == 200.0
+        assert ds.sizes["impact"] < scene.solver.max_impacts
+        sticks += ds.sizes["stick"]
+    assert sticks >= 1
 
 
 def test_impact_cap_still_applies():
     ds = vi.simulate(with_value(push_scene(), "solver.max_impacts", 30))
     assert ds.attrs["status"] == "max_impacts"
     assert ds.sizes["impact"] == 30
+
+
+def test_an_ordinary_impact_is_never_taken_for_contact():
+    """Regression: an accepted point that lands within rounding of the stop just before an
+    impact must not make the impact plastic (F = 72, zeta = 0.02, R = 0.8, omega = pi^2:
+    a settled period-1 orbit whose impacts all have v- ~ 26)."""
+    scene = scene_from_dict({"beam": {"modes": 4, "damping": 0.02},
+                             "obstacle": {"x": 0.5, "restitution": 0.8},
+                             "forcing": {"amplitude": 72.0, "x": 0.5, "omega": W1},
+                             "solver": {"t_end": 240 * 2 * math.pi / W1}})
+    ds = vi.simulate(scene)
+    assert ds.attrs["status"] == "ok" and ds.sizes["stick"] == 0
+    late = ds.impact_time.values > 200 * 2 * math.pi / W1
+    np.testing.assert_allclose(ds.velocity_after.values, -0.8 * ds.velocity_before.values,
+                               rtol=1e-12, atol=1e-12)
+    assert np.all(ds.velocity_before.values[late] > 20)

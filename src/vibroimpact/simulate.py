@@ -117,6 +117,7 @@ class RunResult:
     deta: np.ndarray
     steps: int
     root_iterations: int
+    graze_iterations: int
     min_impact_velocity: float
     grazing_margin: float
     energy_lost: float
@@ -141,7 +142,7 @@ def run(model: Model, scene: Scene, t_end: float, *, eta=None, deta=None, t_star
     chunks = []
     stick_chunks = []
     counters = np.zeros(N_COUNTERS)
-    totals = dict(impacts=0, steps=0, root_iterations=0, k=0)
+    totals = dict(impacts=0, steps=0, root_iterations=0, graze_iterations=0, k=0)
     min_v = math.inf
     margin = math.inf
     lost = 0.0
@@ -166,6 +167,7 @@ def run(model: Model, scene: Scene, t_end: float, *, eta=None, deta=None, t_star
         totals["impacts"] += int(c["impacts"])
         totals["steps"] += int(c["steps"])
         totals["root_iterations"] += int(c["root_iterations"])
+        totals["graze_iterations"] += int(c["graze_iterations"])
         totals["k"] = k0 + int(c["samples"])
         min_v = min(min_v, c["min_impact_velocity"])
         margin = min(margin, c["grazing_margin"])
@@ -183,6 +185,7 @@ def run(model: Model, scene: Scene, t_end: float, *, eta=None, deta=None, t_star
         impacts_total=totals["impacts"], sticks=np.concatenate(stick_chunks, axis=0),
         samples=samples[: totals["k"]], eta=eta_full,
         deta=deta_full, steps=totals["steps"], root_iterations=totals["root_iterations"],
+        graze_iterations=totals["graze_iterations"],
         min_impact_velocity=min_v, grazing_margin=margin, energy_lost=lost,
     )
 

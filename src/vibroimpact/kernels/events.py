@@ -19,10 +19,10 @@ Approaching a transversal crossing from below these steps converge quadratically
 
 import math
 
-from ._jit import kernel
+from ._jit import inline_kernel, kernel
 
 
-@kernel
+@inline_kernel
 def _quadratic_step(g0, g1, m2, allowance, horizon):
     """Largest s <= horizon with g0 + g1 s + m2 s^2/2 <= allowance (needs g0 < allowance)."""
     rhs = allowance - g0
@@ -39,7 +39,7 @@ def _quadratic_step(g0, g1, m2, allowance, horizon):
     return s if s < horizon else horizon
 
 
-@kernel
+@inline_kernel
 def certified_step(g, dg, eta, deta, phi_i, omega, abs_b, wfac, allowance, horizon,
                    graze_window):
     """A step s <= horizon over which g provably stays below ``allowance``.
@@ -79,7 +79,7 @@ def certified_step(g, dg, eta, deta, phi_i, omega, abs_b, wfac, allowance, horiz
     return s
 
 
-@kernel
+@inline_kernel
 def newton_bisect_step(x, f, df, lo, hi):
     """One safeguarded Newton step for f = 0 inside [lo, hi]; bisect when Newton leaves it."""
     if df != 0.0:

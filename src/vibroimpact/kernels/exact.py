@@ -20,7 +20,7 @@ import math
 import numpy as np
 
 from . import status as st
-from ._jit import kernel
+from ._jit import inline_kernel, kernel
 from .events import _quadratic_step, certified_step, newton_bisect_step
 from .flight import flight_model, flight_state, forcing_phase, modal_acceleration, modal_energy
 from .impact import apply_impact
@@ -30,6 +30,7 @@ from .stick import (stick_coordinates, stick_force, stick_force_bound, stick_mod
 COUNTER_NAMES = (
     "t_reached", "impacts", "recorded", "samples", "steps",
     "min_impact_velocity", "grazing_margin", "energy_lost", "root_iterations", "sticks",
+    "graze_iterations",
 )
 N_COUNTERS = len(COUNTER_NAMES)
 IMPACT_FIELDS = ("impact_time", "velocity_before", "velocity_after",
@@ -44,7 +45,7 @@ MAX_ROOT_ITERATIONS = 200
 MAX_GRAZE_ITERATIONS = 40
 
 
-@kernel
+@inline_kernel
 def _dot(a, b):
     s = 0.0
     for j in range(a.shape[0]):
@@ -52,7 +53,7 @@ def _dot(a, b):
     return s
 
 
-@kernel
+@inline_kernel
 def _abs_dot(a, b):
     s = 0.0
     for j in range(a.shape[0]):
@@ -60,7 +61,7 @@ def _abs_dot(a, b):
     return s
 
 
-@kernel
+@inline_kernel
 def _gap_curvature(t, eta, deta, fm, phi_i):
     s = 0.0
     for j in range(phi_i.shape[0]):
@@ -81,20 +82,27 @@ def _emit_samples(k, t_limit, sample_times, samples, t0, ph0, eta0, deta0, fm):
 @kernel
 def _refine_gap_root(lo, hi, g_lo, g_hi, t0, ph0, eta0, deta0, fm, phi_i, time_rtol,
                      t_scale, eb, db):
-    """Root of g in [lo, hi] (g_lo < 0 < g_hi) into (eb, db); returns (time, ok, iterations)."""
+    """Root of g in [lo, hi] (g_lo < 0 < g_hi) into (eb, db); returns (time, ok, iterations).
+
+    Stops when Newton's step is below time_rtol, or when |g| is at its own rounding level
+    (g sums modal terms of size ~ sum |phi_j eta_j|, so it is known to ~16 eps times that).
+    """
     x = hi - g_hi * (hi - lo) / (g_hi - g_lo)
     for it in range(MAX_ROOT_ITERATIONS):
         flight_state(x - t0, ph0, eta0, deta0, fm, eb, db)
         g = _dot(phi_i, eb) - 1.0
-        if g == 0.0:
-            return x, True, it + 1
+        if abs(g) <= GAP_NOISE * (1.0 + _abs_dot(phi_i, eb)):
+            return x, True, it + 1     # at the rounding level of g itself
         if g < 0.0:
             lo = x
         else:
             hi = x
-        xn = newton_bisect_step(x, g, _dot(phi_i, db), lo, hi)
-        xtol = time_rtol * (abs(xn) + t_scale)
-        if abs(xn - x) <= xtol or hi - lo <= xtol:
+        dg = _dot(phi_i, db)
+        xtol = time_rtol * (abs(x) + t_scale)
+        if dg > 0.0 and abs(g) <= xtol * dg:
+            return x, True, it + 1     # Newton's own step is below the tolerance
+        xn = newton_bisect_step(x, g, dg, lo, hi)
+        if hi - lo <= xtol:
             flight_state(xn - t0, ph0, eta0, deta0, fm, eb, db)
             return xn, True, it + 2
         x = xn
@@ -102,21 +110,18 @@ def _refine_gap_root(lo, hi, g_lo, g_hi, t0, ph0, eta0, deta0, fm, phi_i, time_r
 
 
 @kernel
-def _accumulation_point(t, t1, t2, t3):
-    """Where impacts t3 < t2 < t1 <= t shrinking geometrically accumulate; t if they do not.
+def _accumulation_point(t, t1, t2, restitution):
+    """Where impacts ... < t2 < t1 <= t accumulate; t if they do not look like they do.
 
     The held phase starts at t (the bounces left are below the penetration tolerance); the
-    reported stick start is the Zeno point t1 + d1 r / (1 - r), r = d1 / d2, which lies
-    within a few bounce times of t.
+    reported stick start is the Zeno point t1 + d1 R / (1 - R), d1 = t1 - t2: at the
+    accumulation the acceleration is constant over the bounces, so each interval is R times
+    the last (the measured ratio of the last, barely resolved bounces is noisier than R).
     """
     d1 = t1 - t2
-    d2 = t2 - t3
-    if not (d1 > 0.0 and d2 > 0.0 and t - t1 <= d1):
+    if not (d1 > 0.0 and t - t1 <= d1 and 0.0 < restitution < 1.0):
         return t
-    r = d1 / d2
-    if not (0.0 < r < 0.95):
-        return t
-    return max(t, t1 + d1 * r / (1.0 - r))
+    return max(t, t1 + d1 * restitution / (1.0 - restitution))
 
 
 @kernel
@@ -160,6 +165,7 @@ def run_exact(omega, decay, omega_d, phi_i, b, forcing_omega, forced,
     n = omega.shape[0]
     cap = impacts.shape[0]
     stick_cap = sticks.shape[0]
+    n_samples = sample_times.shape[0]
     abs_b = np.abs(b) if forced else np.zeros(n)
     wfac = omega + 2.0 * decay
     t_scale = 1.0 / omega.max()
@@ -187,7 +193,9 @@ def run_exact(omega, decay, omega_d, phi_i, b, forcing_omega, forced,
     t_a = t_start
     g_a = _dot(phi_i, ea) - 1.0
     dg_a = _dot(phi_i, da)
-    h_prev = min(t_end - t_start, 2.0 * math.pi / omega.min())
+    # horizon after a phase change: a step found near a root is no guide to the next flight
+    h_reset = 0.5 / omega.min()
+    h_prev = h_reset
     holding = False
     t_s = t_start
     lam_a = 0.0
@@ -195,15 +203,16 @@ def run_exact(omega, decay, omega_d, phi_i, b, forcing_omega, forced,
     lam_start = 0.0
     stick_reported = t_start   # stick_start as reported: the accumulation point when known
     decisions = 0
-    t_imp1 = -math.inf         # the last three impact times (accumulation extrapolation)
+    leaving = False            # just left the stop (impact, release, decision): g ~ 0 is no root
+    t_imp1 = -math.inf         # the last two impact times (accumulation extrapolation)
     t_imp2 = -math.inf
-    t_imp3 = -math.inf
 
     n_impacts = 0
     n_rec = 0
     n_stick = 0
     steps = 0
     root_iters = 0
+    graze_iters = 0
     min_v = math.inf
     margin = math.inf
     lost = 0.0
@@ -282,6 +291,8 @@ def run_exact(omega, decay, omega_d, phi_i, b, forcing_omega, forced,
             g_a = 0.0
             dg_a = 0.0
             decisions = 0
+            leaving = True
+            h_prev = h_reset
             continue
 
         contact = False        # decide between sticking and flying at (t_a, ea, da)?
@@ -304,13 +315,16 @@ def run_exact(omega, decay, omega_d, phi_i, b, forcing_omega, forced,
             if not (math.isfinite(g_b) and math.isfinite(dg_b)):
                 status = st.NONFINITE
                 break
-            at_stop = g_a >= -GAP_NOISE * (1.0 + _abs_dot(phi_i, ea))
             noise_b = GAP_NOISE * (1.0 + _abs_dot(phi_i, eb))
-            if g_b <= 0.0 or (at_stop and g_b <= noise_b):
-                k = _emit_samples(k, t_b, sample_times, samples, t0, ph0, eta0, deta0, fm)
-                if dg_a > 0.0 and dg_b <= 0.0 and max(g_a, g_b) > -margin:
-                    margin = min(margin, -_refine_maximum(
-                        t_a, t_b, dg_a, dg_b, t0, ph0, eta0, deta0, fm, phi_i, ec, dc))
+            if g_b <= 0.0 or (leaving and g_b <= noise_b):
+                if k < n_samples and sample_times[k] <= t_b:
+                    k = _emit_samples(k, t_b, sample_times, samples, t0, ph0, eta0, deta0, fm)
+                if (dg_a > 0.0 and dg_b <= 0.0
+                        and max(g_a, g_b) > -min(margin, grazing_window)):
+                    g_max, its = _refine_maximum(t_a, t_b, dg_a, dg_b, t0, ph0, eta0, deta0,
+                                                 fm, phi_i, ec, dc)
+                    margin = min(margin, -g_max)
+                    graze_iters += its
                 h_prev = t_b - t_a
                 t_a = t_b
                 g_a = g_b
@@ -320,8 +334,9 @@ def run_exact(omega, decay, omega_d, phi_i, b, forcing_omega, forced,
                     da[j] = db[j]
                 if g_a < -noise_b:
                     decisions = 0
+                    leaving = False
                 continue
-            if at_stop:
+            if leaving:
                 # back into the stop within one certified step of leaving it
                 contact = True
                 t_star = t_a
@@ -337,7 +352,8 @@ def run_exact(omega, decay, omega_d, phi_i, b, forcing_omega, forced,
             if t_star >= t_record and n_rec >= cap:
                 status = st.CAPACITY
                 break
-            k = _emit_samples(k, t_star, sample_times, samples, t0, ph0, eta0, deta0, fm)
+            if k < n_samples and sample_times[k] <= t_star:
+                k = _emit_samples(k, t_star, sample_times, samples, t0, ph0, eta0, deta0, fm)
             v_minus = _dot(phi_i, db)
             e_minus = modal_energy(eb, db, omega)
             p = apply_impact(law, db, phi_i, unit_u, restitution, colloc, work, v_minus)
@@ -352,7 +368,6 @@ def run_exact(omega, decay, omega_d, phi_i, b, forcing_omega, forced,
                 impacts[n_rec, 5] = p
                 n_rec += 1
             n_impacts += 1
-            t_imp3 = t_imp2
             t_imp2 = t_imp1
             t_imp1 = t_star
             lost += e_minus - e_plus
@@ -367,6 +382,8 @@ def run_exact(omega, decay, omega_d, phi_i, b, forcing_omega, forced,
                 da[j] = db[j]
             g_a = _dot(phi_i, ea) - 1.0
             dg_a = v_plus
+            leaving = True
+            h_prev = max(h_prev, h_reset)
             if n_impacts >= max_impacts:
                 status = st.MAX_IMPACTS
                 break
@@ -393,6 +410,7 @@ def run_exact(omega, decay, omega_d, phi_i, b, forcing_omega, forced,
             deta0[j] = da[j]
         g_a = 0.0
         dg_a = 0.0
+        leaving = True
         lam = _gap_curvature(t_star, ea, da, fm, phi_i) / unit_u
         if lam > 0.0:
             holding = True
@@ -402,7 +420,7 @@ def run_exact(omega, decay, omega_d, phi_i, b, forcing_omega, forced,
                 za[q] = z0[q]
             lam_a, dlam_a = stick_force(t_s, z0, sm, stick_l0, stick_beta, forcing_omega)
             lam_start = lam_a
-            stick_reported = _accumulation_point(t_star, t_imp1, t_imp2, t_imp3)
+            stick_reported = _accumulation_point(t_star, t_imp1, t_imp2, restitution)
         elif decisions >= 2:
             h_prev *= 0.25     # re-entered the stop at once: creep forward with shorter steps
 
@@ -423,12 +441,14 @@ def run_exact(omega, decay, omega_d, phi_i, b, forcing_omega, forced,
     counters[7] = lost
     counters[8] = root_iters
     counters[9] = n_stick
+    counters[10] = graze_iters
     return status
 
 
 @kernel
 def _refine_maximum(t_a, t_b, dg_a, dg_b, t0, ph0, eta0, deta0, fm, phi_i, ec, dc):
-    """Largest g on [t_a, t_b] where g' goes from > 0 to <= 0 (safeguarded Newton on g')."""
+    """Largest g on [t_a, t_b] where g' goes from > 0 to <= 0 (safeguarded Newton on g');
+    returns (g_max, evaluations)."""
     lo = t_a
     hi = t_b
     x = lo - dg_a * (hi - lo) / (dg_b - dg_a)
@@ -444,6 +464,6 @@ def _refine_maximum(t_a, t_b, dg_a, dg_b, t0, ph0, eta0, deta0, fm, phi_i, ec, d
         ddg = _gap_curvature(x, ec, dc, fm, phi_i)
         xn = newton_bisect_step(x, dg, ddg, lo, hi)
         if abs(xn - x) <= 1e-12 * (abs(x) + 1.0) or hi - lo <= 1e-12 * (abs(x) + 1.0):
-            break
+            return g, it + 1
         x = xn
-    return g
+    return g, MAX_GRAZE_ITERATIONS

@@ -18,12 +18,12 @@ import math
 
 import numpy as np
 
-from ._jit import kernel
+from ._jit import inline_kernel, kernel
 
 PHI1_SERIES_RADIUS = 0.25  # |z| below which phi1 uses its Taylor series (13 terms: < 3e-18)
 
 
-@kernel
+@inline_kernel
 def _phi1_series(z):
     """(e^z - 1)/z for small complex z, Horner form of sum z^k/(k+1)!."""
     acc = 1.0 + 0.0j
@@ -32,7 +32,7 @@ def _phi1_series(z):
     return acc
 
 
-@kernel
+@inline_kernel
 def _duhamel_j(lam, e_lam_h, e_iwh, i_omega, inv_d, dist, h):
     """J(lam, h) = (e^{lam h} - e^{i Omega h}) inv_d, inv_d = 1/(lam - i Omega), dist = |lam - i Omega|.
 
@@ -65,16 +65,17 @@ def flight_model(omega, decay, omega_d, b, forcing_omega, forced):
             inv1[j] = 1.0 / d1
         if d2 != 0.0:
             inv2[j] = 1.0 / d2
-    return (omega, decay, omega_d, b, forcing_omega, forced, inv1, inv2, dist1, dist2)
+    inv_wd = 1.0 / omega_d
+    return (omega, decay, omega_d, b, forcing_omega, forced, inv1, inv2, dist1, dist2, inv_wd)
 
 
-@kernel
+@inline_kernel
 def forcing_phase(forcing_omega, t0):
     """e^{i Omega t0} from the absolute time (never accumulated)."""
     return complex(math.cos(forcing_omega * t0), math.sin(forcing_omega * t0))
 
 
-@kernel
+@inline_kernel
 def _sin_over(s, wd, h):
     """sin(wd h)/wd given s = sin(wd h), stable for wd h -> 0 (near-critical damping)."""
     x = wd * h
@@ -83,14 +84,14 @@ def _sin_over(s, wd, h):
     return s / wd
 
 
-@kernel
+@inline_kernel
 def flight_state(h, ph0, eta0, deta0, fm, eta_out, deta_out):
     """Modal state at t0 + h from (eta0, deta0) at t0; writes eta_out, deta_out.
 
     ``ph0`` = forcing_phase(Omega, t0), ``fm`` = flight_model(...).  Without forcing
     (``forced`` False) no forcing term is computed.
     """
-    omega, decay, omega_d, b, forcing_omega, forced, inv1, inv2, dist1, dist2 = fm
+    omega, decay, omega_d, b, forcing_omega, forced, inv1, inv2, dist1, dist2, inv_wd = fm
     n = omega.shape[0]
     if forced:
         e_iwh = complex(math.cos(forcing_omega * h), math.sin(forcing_omega * h))
@@ -112,12 +113,13 @@ def flight_state(h, ph0, eta0, deta0, fm, eta_out, deta_out):
             mub = complex(-a, -wd)
             j1 = _duhamel_j(mu, complex(e * c, e * s), e_iwh, i_omega, inv1[j], dist1[j], h)
             j2 = _duhamel_j(mub, complex(e * c, -e * s), e_iwh, i_omega, inv2[j], dist2[j], h)
-            half_inv = -0.5j / wd          # 1 / (mu - conj(mu)) = 1 / (2 i omega_d)
-            eta_out[j] += b[j] * (ph0 * ((j1 - j2) * half_inv)).imag
-            deta_out[j] += b[j] * (ph0 * ((mu * j1 - mub * j2) * half_inv)).imag
+            # b Im(ph0 X / (2 i omega_d)) = -b Re(ph0 X) / (2 omega_d)
+            scale = -0.5 * b[j] * inv_wd[j]
+            eta_out[j] += scale * (ph0 * (j1 - j2)).real
+            deta_out[j] += scale * (ph0 * (mu * j1 - mub * j2)).real
 
 
-@kernel
+@inline_kernel
 def modal_acceleration(t, eta, deta, fm, j):
     """eta_j'' from the equation of motion at time t."""
     omega, decay, omega_d, b, forcing_omega, forced = fm[:6]
@@ -127,7 +129,7 @@ def modal_acceleration(t, eta, deta, fm, j):
     return acc
 
 
-@kernel
+@inline_kernel
 def modal_energy(eta, deta, omega):
     """E = 1/2 sum (eta'^2 + omega^2 eta^2)."""
     e = 0.0
