@@ -1,4 +1,4 @@
-"""The ``vibroimpact`` command.
+"""The ``vibroimpact`` command: ``simulate``, ``sweep`` and ``plot``.
 
 Every user error (bad scene, bad option, unwritable output) ends as one line on stderr and
 exit status 2, before any work starts and without leaving an output file behind.
@@ -29,7 +29,33 @@ def _build_parser():
     sim.add_argument("--t-end", type=float, default=None, help="override solver.t_end")
     sim.add_argument("--method", default=None, help="override solver.method")
     sim.add_argument("--quiet", action="store_true", help="print nothing on success")
+    swp = sub.add_parser("sweep", help="run a sweep file (bifurcation or timing) into a netCDF dataset")
+    swp.add_argument("sweep", help="sweep file (TOML)")
+    swp.add_argument("-o", "--output", required=True, help="output netCDF file")
+    swp.add_argument("--jobs", type=_positive_int, default=None,
+                     help="local worker processes (default 1)")
+    swp.add_argument("--resume", action="store_true",
+                     help="reuse the finished chunks checkpointed in OUTPUT.parts")
+    swp.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                     help="run on an existing Dask cluster (e.g. tcp://host:8786)")
+    swp.add_argument("--dask-local", type=_positive_int, default=None, metavar="N",
+                     help="start a local Dask cluster of N worker processes")
+    swp.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+    fig = sub.add_parser("plot", help="draw the figure of a sweep dataset")
+    fig.add_argument("dataset", help="sweep dataset (netCDF) written by 'vibroimpact sweep'")
+    fig.add_argument("-o", "--output", required=True, help="figure file (.png, .pdf, .svg)")
+    fig.add_argument("--quiet", action="store_true", help="print nothing on success")
     return parser
+
+
+def _positive_int(text):
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid integer {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
 
 
 def _check_output_path(path):
@@ -87,6 +113,61 @@ def _simulate(args):
     return 0
 
 
+def _sweep(args):
+    from .sweep import checkpoint_dir_for, load_sweep, run_sweep, write_sweep
+
+    if args.jobs is not None and (args.scheduler is not None or args.dask_local is not None):
+        raise ValueError("--jobs cannot be combined with --scheduler/--dask-local "
+                         "(the cluster's workers do the work)")
+    if args.scheduler is not None and args.dask_local is not None:
+        raise ValueError("--scheduler and --dask-local cannot be combined")
+    spec = load_sweep(args.sweep)
+    _check_output_path(args.output)
+    parts = checkpoint_dir_for(args.output)
+    start = time.perf_counter()
+    try:
+        ds = run_sweep(spec, jobs=args.jobs or 1, checkpoint_dir=parts, resume=args.resume,
+                       scheduler=args.scheduler, dask_local=args.dask_local,
+                       progress=not args.quiet)
+    except KeyboardInterrupt:
+        print(f"vibroimpact: interrupted; finished chunks are kept in {parts}: "
+              "rerun with --resume to continue", file=sys.stderr)
+        return 130
+    elapsed = time.perf_counter() - start
+    write_sweep(ds, args.output)
+    import shutil
+
+    shutil.rmtree(parts, ignore_errors=True)
+    if not args.quiet:
+        a = ds.attrs
+        if a["kind"] == "timing":
+            print(f"timing sweep: {ds.sizes['law']} laws x {ds.sizes['method']} methods x "
+                  f"{ds.sizes['modes']} mode counts x {a['repeats']} repeats in {elapsed:.3g} s"
+                  + (f" (skipped: {a['skipped']})" if a["skipped"] else ""))
+        else:
+            print(f"bifurcation sweep: {a['points']} points of {a['parameter']}"
+                  + (f" x {a['parameter2']}" if a["parameter2"] else "")
+                  + f", continuation {a['continuation']}, in {elapsed:.3g} s; status: {a['statuses']}")
+        print(f"wrote {args.output}")
+    return 0
+
+
+def _plot(args):
+    from .plot import plot_file
+
+    if not os.path.exists(args.dataset):
+        raise ValueError(f"{args.dataset}: dataset file not found")
+    _check_output_path(args.output)
+    ext = os.path.splitext(args.output)[1].lower()
+    if ext not in (".png", ".pdf", ".svg", ".jpg", ".jpeg"):
+        raise ValueError(f"-o {args.output}: unknown figure format {ext or '(none)'!r} "
+                         "(use .png, .pdf, .svg or .jpg)")
+    plot_file(args.dataset, args.output)
+    if not args.quiet:
+        print(f"wrote {args.output}")
+    return 0
+
+
 def main(argv=None):
     parser = _build_parser()
     args = parser.parse_args(argv)
@@ -98,7 +179,7 @@ def main(argv=None):
         parser.print_help()
         return EXIT_USAGE
     try:
-        return {"simulate": _simulate}[args.command](args)
+        return {"simulate": _simulate, "sweep": _sweep, "plot": _plot}[args.command](args)
     except ValueError as exc:
         print(f"vibroimpact: error: {exc}", file=sys.stderr)
         return EXIT_USAGE

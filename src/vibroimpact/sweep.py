@@ -1,0 +1,1275 @@
+"""Parametric sweeps: sweep files -> chunks of points -> joblib/Dask -> one xarray.Dataset.
+
+A sweep file is TOML.  The base scene is either a scene file (``scene = "file.toml"``, a path
+relative to the sweep file) or inline scene tables (``[beam]``, ``[obstacle]``, ``[forcing]``,
+``[initial]``, ``[solver]``, ``[output]``; absent tables mean the scene defaults), never both.
+``kind`` selects the sweep: ``"bifurcation"`` (the default) or ``"timing"``.
+
+Bifurcation sweeps (DESIGN.md section 4)::
+
+    scene = "forced.toml"
+    [sweep]
+    parameter = "forcing.omega"   # dotted path into the scene (any scalar field)
+    start = 5.0                   # start/stop/num: num evenly spaced values, stop included
+    stop = 40.0
+    num = 400                     # or values = [...] (numbers, or strings for e.g. obstacle.law)
+    continuation = "none"         # "none" | "up" | "down" | "both"
+    transient_periods = 200       # forcing periods simulated before recording
+    record_periods = 50           # stroboscopic samples recorded per point
+    max_period = 32               # longest orbit period looked for (default 32)
+    tolerance = 1e-6              # period detection, relative (see classify_orbit)
+    chunks = 64                   # optional: work chunks ("none") or segments per chain
+    [sweep.grid]                  # optional second parameter: a 2-D grid
+    parameter = "forcing.amplitude"
+    values = [60.0, 72.0]         # or start/stop/num
+
+Every point runs from t = 0 to t = (transient_periods + record_periods) * 2 pi/omega, so
+it ends at forcing phase zero; ``solver.t_end`` of the scene is not used.  The state is
+sampled at t = k 2 pi/omega, k = transient_periods ... transient_periods + record_periods - 1
+(the ``period`` coordinate holds k).  Integer fields (``beam.modes``, ``solver.max_impacts``)
+accept start/stop/num only when every value is a whole number.
+
+Continuation: ``"none"``: every point starts from the scene's initial state.  ``"up"``
+(``"down"``): the points are visited in increasing (decreasing) order of the parameter and
+each starts from its neighbour's final state, at forcing phase zero with the clock restarted
+at t = 0.  If the neighbour stopped early (e.g. ``chatter``) its last stroboscopic sample is
+used instead (also at phase zero); if it has none, the state the neighbour started from.
+``"both"`` runs both chains and adds a ``direction`` dimension (``"up"``, ``"down"``).  With
+a grid, each value of the second parameter is a separate chain along the first.
+
+Timing sweeps (``kind = "timing"``, the paper's Fig. 13)::
+
+    kind = "timing"
+    scene = "forced.toml"
+    [sweep]
+    laws = ["impulse", "penalty"]   # default: every implemented law; known but not yet
+                                    # implemented laws are skipped (attribute ``skipped``)
+    methods = ["exact"]             # default: every implemented method (read at run time)
+    modes = [1, 2, 3]               # beam.modes values
+    repeats = 5                     # timed runs per case (wall_time = their median)
+    error_samples = 1000            # times in [0, t_end] where w(x_i) is compared with exact
+
+Each (law, modes) case is one unit of work: the ``exact`` reference is run once, then every
+method once untimed (warm-up: compilation and caches) and ``repeats`` times timed
+(``prepare`` + the run, no Dataset).  ``error`` = max |w(x_i, t) - w_exact(x_i, t)| over the
+``error_samples`` times.  Wall times are measured inside the worker; with ``--jobs 2`` on two
+cores the runs compete with each other, so use ``--jobs 1`` for timings you report.
+
+Driver: the points are grouped into units of work (one point, or one continuation chain) and
+the units into chunks of about equal expected cost (cost ~ periods x T^2 x modes: low forcing
+frequencies drive more impacts per unit time).  The chunking depends only on the sweep file,
+never on the number of jobs, and every point is computed the same way in any process, so the
+dataset is bit-identical for any ``jobs`` and backend except ``wall_time``.  Continuation
+chains are cut into segments of equal expected cost; segment w of every chain runs in wave w,
+starting from the state the previous segment handed on.  Only the parent process writes
+files: each finished chunk goes to ``<output>.parts/chunk-NNNNNN.npz`` (temp file, then
+``os.replace``), with ``fingerprint.json`` (sha256 of the sweep file text, the resolved base
+scene and the package version).  ``resume=True`` loads the finished chunks after checking the
+fingerprint; a mismatch is an error, never a silent mix.
+
+Distributed: ``scheduler="tcp://host:8786"`` runs the same chunks through joblib's dask
+backend on an existing cluster (every worker needs the same vibroimpact version installed:
+``pip install 'vibroimpact[dask]'`` there, then ``dask scheduler`` / ``dask worker ADDRESS
+--nthreads 1`` and ``vibroimpact sweep S.toml -o OUT.nc --scheduler tcp://host:8786``);
+``dask_local=N`` starts a local cluster of N single-threaded worker processes.
+
+A point that raises gets status ``error`` (code -1, message in ``message``), a point whose
+state is not finite ``nonfinite``; either way the sweep goes on.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import os
+import sys
+import tempfile
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from . import __version__
+from . import scene as _sc
+from .kernels import status as st
+from .scene import Scene, scene_from_dict, scene_to_toml, with_value
+from .simulate import prepare
+from .simulate import run as run_model
+
+try:
+    import tomllib
+except ImportError:  # pragma: no cover - Python < 3.11
+    import tomli as tomllib
+
+__all__ = [
+    "KINDS",
+    "CONTINUATIONS",
+    "ERROR",
+    "STATUS_NAMES",
+    "Axis",
+    "SweepSpec",
+    "load_sweep",
+    "sweep_from_dict",
+    "sweep_fingerprint",
+    "point_scene",
+    "strobe_times",
+    "classify_orbit",
+    "simulate_point",
+    "plan_chunks",
+    "run_sweep",
+    "write_sweep",
+    "checkpoint_dir_for",
+]
+
+KINDS = ("bifurcation", "timing")
+CONTINUATIONS = ("none", "up", "down", "both")
+ERROR = -1
+"""Status code of a point whose simulation raised a Python exception."""
+STATUS_NAMES = {ERROR: "error", **st.NAMES}
+"""Every status code a sweep dataset can hold (kernel codes plus ``error``)."""
+
+DEFAULT_CHUNKS = 64
+DEFAULT_SEGMENTS = 8
+SCENE_TABLES = _sc.TABLES
+SWEEP_KEYS = ("parameter", "start", "stop", "num", "values", "continuation",
+              "transient_periods", "record_periods", "max_period", "tolerance", "chunks", "grid")
+GRID_KEYS = ("parameter", "start", "stop", "num", "values")
+TIMING_KEYS = ("laws", "methods", "modes", "repeats", "error_samples", "chunks")
+MAX_POINTS = 10_000_000
+MAX_RECORD = 100_000
+
+
+# --------------------------------------------------------------------------- the spec
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One swept parameter: dotted ``path``, dimension ``name`` and its ``values``."""
+
+    path: str
+    name: str
+    values: tuple
+
+    @property
+    def numeric(self) -> bool:
+        return all(not isinstance(v, str) for v in self.values)
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """A validated sweep: the base scene, the axes and the settings of its kind.
+
+    For ``kind = "timing"`` the axes are (law, method, modes) and ``methods``/``laws`` were
+    resolved against the implemented sets when the file was loaded.
+    """
+
+    kind: str
+    base: Scene
+    text: str
+    source: str
+    axes: tuple[Axis, ...]
+    continuation: str = "none"
+    transient_periods: int = 200
+    record_periods: int = 50
+    max_period: int = 32
+    tolerance: float = 1e-6
+    chunks: int | None = None
+    repeats: int = 5
+    error_samples: int = 1000
+    skipped: tuple[str, ...] = ()
+
+    @property
+    def directions(self) -> tuple[str, ...]:
+        c = self.continuation
+        return ("up", "down") if c == "both" else (c,)
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        """Point grid: (directions, n1, n2) for bifurcation, (laws, modes) for timing."""
+        if self.kind == "timing":
+            return (len(self.axes[0].values), len(self.axes[2].values))
+        n2 = len(self.axes[1].values) if len(self.axes) > 1 else 1
+        return (len(self.directions), len(self.axes[0].values), n2)
+
+    @property
+    def n_points(self) -> int:
+        return int(np.prod(self.shape))
+
+    @property
+    def n_modes_max(self) -> int:
+        if self.kind == "timing":
+            return max(self.axes[2].values)
+        return max(_point_modes(self, pid) for pid in range(self.n_points))
+
+
+def _fail(field_name, value, rule):
+    return _sc._fail(field_name, value, rule)
+
+
+def _keys_ok(table: Mapping, allowed: tuple[str, ...], where: str) -> None:
+    for key in table:
+        if key not in allowed:
+            raise ValueError(f"{where}.{key}: unknown key{_sc._suggest(key, allowed)} "
+                             f"(allowed: {', '.join(allowed)})")
+
+
+def _field_type(path: str) -> type:
+    """Python type of a scene field's default (int for beam.modes, float for omega, ...)."""
+    table, key = path.split(".")
+    return type(getattr(_sc._TABLE_CLASSES[table](), key))
+
+
+def _axis(table: Mapping, where: str) -> tuple[str, tuple]:
+    """Validate ``parameter`` and ``start/stop/num`` or ``values`` of one axis table."""
+    if "parameter" not in table:
+        raise ValueError(f"{where}.parameter: missing (the dotted scene path to sweep, "
+                         f"e.g. 'forcing.omega')")
+    path = table["parameter"]
+    if not isinstance(path, str):
+        raise _fail(f"{where}.parameter", path, "must be a dotted path string like 'forcing.omega'")
+    if path not in _sc.valid_paths():
+        try:
+            with_value(Scene(), path, None)   # raises the scene layer's "did you mean" message
+        except ValueError as err:
+            raise ValueError(f"{where}.parameter: {err}") from None
+    has_range = [k for k in ("start", "stop", "num") if k in table]
+    if "values" in table:
+        if has_range:
+            raise ValueError(f"{where}.values and {where}.{has_range[0]} cannot be combined: "
+                             "give either values = [...] or start, stop and num")
+        values = table["values"]
+        if not isinstance(values, list) or not values:
+            raise _fail(f"{where}.values", values, "must be a non-empty list of numbers or strings")
+        for i, v in enumerate(values):
+            if isinstance(v, bool) or not isinstance(v, (int, float, str)):
+                raise _fail(f"{where}.values[{i}]", v, "must be a number or a string")
+        if len(values) > MAX_POINTS:
+            raise _fail(f"{where}.values", values, f"at most {MAX_POINTS} values")
+        if len(set(values)) != len(values):
+            raise _fail(f"{where}.values", values, "values must be distinct (they are coordinates)")
+        return path, tuple(values)
+    missing = [k for k in ("start", "stop", "num") if k not in table]
+    if missing:
+        raise ValueError(f"{where}.{missing[0]}: missing (give start, stop and num, "
+                         "or values = [...])")
+    start = _sc._number(f"{where}.start", table["start"])
+    stop = _sc._number(f"{where}.stop", table["stop"])
+    num = _sc._integer(f"{where}.num", table["num"], lo=1, hi=MAX_POINTS)
+    if num > 1 and start == stop:
+        raise _fail(f"{where}.stop", stop, f"must differ from {where}.start when num > 1")
+    grid = np.linspace(start, stop, num)
+    if _field_type(path) is int:
+        if not np.all(grid == np.round(grid)):
+            raise _fail(f"{where}.num", num, f"{path} is an integer field and start/stop/num give "
+                        "non-integer values; choose them so every value is whole, or use values")
+        return path, tuple(int(v) for v in np.round(grid))
+    if _field_type(path) is not float:
+        raise _fail(f"{where}.parameter", path, "start/stop/num need a numeric field; "
+                    "use values = [...] for this one")
+    return path, tuple(float(v) for v in grid)
+
+
+def _axis_names(paths: list[str]) -> list[str]:
+    names = [p.rsplit(".", 1)[-1] for p in paths]
+    if len(set(names)) < len(names):
+        names = [p.replace(".", "_") for p in paths]
+    return names
+
+
+def _base_scene(data: Mapping, base_dir: str, source: str) -> tuple[Scene, str]:
+    """The base scene and its provenance (scene file path, or "inline")."""
+    inline = {k: v for k, v in data.items() if k in SCENE_TABLES}
+    if "scene" in data:
+        ref = data["scene"]
+        if inline:
+            raise ValueError(f"scene and [{next(iter(inline))}] cannot be combined: give the "
+                             "base scene as a file or as inline tables, not both")
+        if not isinstance(ref, str):
+            raise _fail("scene", ref, "must be a path to a scene file (relative to the sweep file)")
+        path = ref if os.path.isabs(ref) else os.path.join(base_dir, ref)
+        try:
+            return _sc.load_scene(path), path
+        except ValueError as err:
+            raise ValueError(f"scene = {ref!r}: {err}") from None
+    return scene_from_dict(inline), "inline"
+
+
+def sweep_from_dict(data: Mapping[str, Any], *, text: str = "", source: str = "<sweep>",
+                    base_dir: str = ".") -> SweepSpec:
+    """Validate a parsed sweep file (``text`` is kept for provenance and the fingerprint).
+
+    Every problem is a ``ValueError`` whose message names the field (``sweep.num``,
+    ``sweep.grid.parameter``, ``forcing.omega``, ...).  Every point's scene is built and
+    validated here, so a bad value fails before any work starts.
+    """
+    allowed = ("scene", "kind", "sweep", *SCENE_TABLES)
+    _keys_ok_top(data, allowed)
+    kind = data.get("kind", "bifurcation")
+    if kind not in KINDS:
+        raise _fail("kind", kind, f"unknown sweep kind{_sc._suggest(str(kind), KINDS)} "
+                    f"(allowed: {', '.join(KINDS)})")
+    base, _ = _base_scene(data, base_dir, source)
+    table = data.get("sweep")
+    if not isinstance(table, Mapping):
+        raise ValueError("sweep: missing [sweep] table (parameter, start/stop/num or values, ...)"
+                         if table is None else f"sweep = {table!r}: must be a table")
+    if kind == "timing":
+        return _timing_spec(table, base, text, source)
+    _keys_ok(table, SWEEP_KEYS, "sweep")
+    path1, values1 = _axis(table, "sweep")
+    paths, valuess = [path1], [values1]
+    if "grid" in table:
+        grid = table["grid"]
+        if not isinstance(grid, Mapping):
+            raise _fail("sweep.grid", grid, "must be a table ([sweep.grid] with parameter and values)")
+        _keys_ok(grid, GRID_KEYS, "sweep.grid")
+        path2, values2 = _axis(grid, "sweep.grid")
+        if path2 == path1:
+            raise _fail("sweep.grid.parameter", path2, "must differ from sweep.parameter")
+        paths.append(path2)
+        valuess.append(values2)
+    names = _axis_names(paths)
+    axes = tuple(Axis(p, n, v) for p, n, v in zip(paths, names, valuess))
+    cont = _sc._choice("sweep.continuation", table.get("continuation", "none"), CONTINUATIONS)
+    tr = _sc._integer("sweep.transient_periods", table.get("transient_periods", 200), lo=0,
+                      hi=MAX_RECORD * 100)
+    rec = _sc._integer("sweep.record_periods", table.get("record_periods", 50), lo=1, hi=MAX_RECORD)
+    maxp = _sc._integer("sweep.max_period", table.get("max_period", 32), lo=1)
+    tol = _sc._number("sweep.tolerance", table.get("tolerance", 1e-6), lo=0.0, hi=1.0, lo_open=True)
+    chunks = table.get("chunks")
+    if chunks is not None:
+        chunks = _sc._integer("sweep.chunks", chunks, lo=1)
+    spec = SweepSpec(kind=kind, base=base, text=text, source=source, axes=axes,
+                     continuation=cont, transient_periods=tr, record_periods=rec,
+                     max_period=maxp, tolerance=tol, chunks=chunks)
+    _check_points(spec, table)
+    return spec
+
+
+def _keys_ok_top(data: Mapping, allowed: tuple[str, ...]) -> None:
+    if not isinstance(data, Mapping):
+        raise ValueError("sweep file: must be a TOML table")
+    for key in data:
+        if key not in allowed:
+            raise ValueError(f"{key}: unknown key or table{_sc._suggest(key, allowed)} "
+                             f"(allowed: {', '.join(allowed)})")
+
+
+def _check_points(spec: SweepSpec, table: Mapping) -> None:
+    """Build each point's scene once: values the scene rejects fail here, naming the field."""
+    for axis, where in zip(spec.axes, ("sweep", "sweep.grid")):
+        given = "values" in (table.get("grid", {}) if where == "sweep.grid" else table)
+        for i, v in enumerate(axis.values):
+            try:
+                with_value(spec.base, axis.path, v)
+            except ValueError as err:
+                label = f"{where}.values[{i}]" if given else f"{where}.start/stop/num (value {i})"
+                raise ValueError(f"{label}: {err}") from None
+    _, n1, n2 = spec.shape
+    for j in range(n2):
+        for i in range(n1):
+            try:
+                scene = point_scene(spec, i + j * n1)
+            except ValueError as err:
+                raise ValueError(f"sweep point {_point_label(spec, i, j)}: {err}") from None
+            if scene.forcing.omega <= 0.0:
+                raise _fail("forcing.omega", scene.forcing.omega,
+                            f"must be > 0 in a bifurcation sweep (samples are taken every forcing "
+                            f"period 2 pi/omega; point {_point_label(spec, i, j)})")
+
+
+def _point_label(spec: SweepSpec, i: int, j: int) -> str:
+    parts = [f"{spec.axes[0].path} = {spec.axes[0].values[i]!r}"]
+    if len(spec.axes) > 1:
+        parts.append(f"{spec.axes[1].path} = {spec.axes[1].values[j]!r}")
+    return ", ".join(parts)
+
+
+def _timing_spec(table: Mapping, base: Scene, text: str, source: str) -> SweepSpec:
+    _keys_ok(table, TIMING_KEYS, "sweep")
+    skipped = []
+
+    def names(key, known, implemented):
+        given = table.get(key)
+        if given is None:
+            return [n for n in known if n in implemented]
+        if not isinstance(given, list) or not given:
+            raise _fail(f"sweep.{key}", given, f"must be a non-empty list (known: {', '.join(known)})")
+        out = []
+        for i, n in enumerate(given):
+            _sc._choice(f"sweep.{key}[{i}]", n, known)
+            if n in out:
+                raise _fail(f"sweep.{key}", given, f"{n!r} is listed twice")
+            if n in implemented:
+                out.append(n)
+            else:
+                skipped.append(f"{key[:-1]} {n} (not implemented in this version)")
+        if not out:
+            raise _fail(f"sweep.{key}", given, f"none is implemented in this version "
+                        f"(available: {', '.join(sorted(implemented))})")
+        return out
+
+    laws = names("laws", _sc.LAWS, _sc.IMPLEMENTED_LAWS)
+    methods = names("methods", _sc.METHODS, _sc.IMPLEMENTED_METHODS)
+    modes = table.get("modes", [base.beam.modes])
+    if not isinstance(modes, list) or not modes:
+        raise _fail("sweep.modes", modes, "must be a non-empty list of integers >= 1")
+    modes = [_sc._integer(f"sweep.modes[{i}]", m, lo=1, hi=_sc.MAX_MODES) for i, m in enumerate(modes)]
+    if len(set(modes)) != len(modes):
+        raise _fail("sweep.modes", modes, "values must be distinct")
+    repeats = _sc._integer("sweep.repeats", table.get("repeats", 5), lo=1, hi=10_000)
+    samples = _sc._integer("sweep.error_samples", table.get("error_samples", 1000), lo=2, hi=10_000_000)
+    chunks = table.get("chunks")
+    if chunks is not None:
+        chunks = _sc._integer("sweep.chunks", chunks, lo=1)
+    axes = (Axis("obstacle.law", "law", tuple(laws)), Axis("solver.method", "method", tuple(methods)),
+            Axis("beam.modes", "modes", tuple(modes)))
+    spec = SweepSpec(kind="timing", base=base, text=text, source=source, axes=axes,
+                     repeats=repeats, error_samples=samples, chunks=chunks, skipped=tuple(skipped))
+    for law in laws:
+        for m in modes:
+            for method in methods:
+                try:
+                    _timing_scene(spec, law, m, method)
+                except ValueError as err:
+                    raise ValueError(f"sweep case law = {law!r}, modes = {m}, method = {method!r}: "
+                                     f"{err}") from None
+    return spec
+
+
+def load_sweep(path: str | os.PathLike[str]) -> SweepSpec:
+    """Read and validate a sweep file; errors are ``ValueError`` starting with the file name."""
+    name = os.fspath(path)
+    try:
+        with open(path, "rb") as fh:
+            raw = fh.read()
+    except FileNotFoundError:
+        raise ValueError(f"{name}: sweep file not found") from None
+    except OSError as err:
+        raise ValueError(f"{name}: cannot read sweep file ({err.strerror or err})") from None
+    try:
+        text = raw.decode("utf-8")
+        data = tomllib.loads(text)
+    except UnicodeDecodeError:
+        raise ValueError(f"{name}: not a UTF-8 text file") from None
+    except tomllib.TOMLDecodeError as err:
+        raise ValueError(f"{name}: invalid TOML: {err}") from None
+    base_dir = os.path.dirname(os.path.abspath(name))
+    try:
+        return sweep_from_dict(data, text=text, source=name, base_dir=base_dir)
+    except ValueError as err:
+        raise ValueError(f"{name}: {err}") from None
+
+
+def sweep_fingerprint(spec: SweepSpec) -> str:
+    """sha256 of the package version, the sweep file text and the resolved base scene."""
+    h = hashlib.sha256()
+    for part in (__version__, spec.kind, spec.text, scene_to_toml(spec.base)):
+        h.update(part.encode("utf-8"))
+        h.update(b"\0")
+    return h.hexdigest()
+
+
+# --------------------------------------------------------------------------- points
+
+
+def _unflat(spec: SweepSpec, pid: int) -> tuple[int, int, int]:
+    nd, n1, n2 = spec.shape
+    d, rest = divmod(pid, n1 * n2)
+    j, i = divmod(rest, n1)
+    return d, i, j
+
+
+def point_scene(spec: SweepSpec, pid: int) -> Scene:
+    """Scene of flat point ``pid`` = (direction * n2 + j) * n1 + i of a bifurcation sweep."""
+    _, i, j = _unflat(spec, pid)
+    scene = with_value(spec.base, spec.axes[0].path, spec.axes[0].values[i])
+    if len(spec.axes) > 1:
+        scene = with_value(scene, spec.axes[1].path, spec.axes[1].values[j])
+    return scene
+
+
+def _point_modes(spec: SweepSpec, pid: int) -> int:
+    for axis, idx in zip(spec.axes, _unflat(spec, pid)[1:]):
+        if axis.path == "beam.modes":
+            return int(axis.values[idx])
+    return spec.base.beam.modes
+
+
+def _point_omega(spec: SweepSpec, pid: int) -> float:
+    for axis, idx in zip(spec.axes, _unflat(spec, pid)[1:]):
+        if axis.path == "forcing.omega":
+            return float(axis.values[idx])
+    return spec.base.forcing.omega
+
+
+def _point_cost(spec: SweepSpec, pid: int) -> float:
+    """Expected relative cost of one point (only balances chunks; results never depend on it)."""
+    period = 2.0 * math.pi / _point_omega(spec, pid)
+    return (spec.transient_periods + spec.record_periods) * period * period * _point_modes(spec, pid)
+
+
+def strobe_times(omega: float, transient_periods: int, record_periods: int) -> np.ndarray:
+    """t = k 2 pi/omega for k = transient ... transient + record - 1 (forcing phase zero)."""
+    period = 2.0 * math.pi / omega
+    return np.arange(transient_periods, transient_periods + record_periods) * period
+
+
+def classify_orbit(states: np.ndarray, omega: np.ndarray, max_period: int,
+                   tolerance: float) -> int:
+    """Smallest p <= min(max_period, len(states) // 2) with states[k + p] ~ states[k] for all k.
+
+    ``states`` is (k, 2n): modal displacements then velocities at consecutive stroboscopic
+    samples; ``omega`` the n natural frequencies.  Distances are in the energy norm
+    ||(omega eta, eta')|| (sqrt(2E)), relative to the largest norm in the window:
+    p qualifies if max_k ||x_{k+p} - x_k|| <= tolerance * max_k ||x_k||.  The orbit must be seen
+    at least twice in the window.  Returns 0 if no p qualifies or a sample is not finite.
+    """
+    states = np.asarray(states, dtype=np.float64)
+    m = states.shape[0]
+    n = omega.shape[0]
+    if m < 2 or not np.all(np.isfinite(states)):
+        return 0
+    x = np.concatenate([states[:, :n] * omega, states[:, n:2 * n]], axis=1)
+    scale = float(np.max(np.sqrt(np.sum(x * x, axis=1))))
+    limit = tolerance * scale
+    top = min(max_period, m // 2)
+    if top < 1:
+        return 0
+    # cheap filter: the last sample must match the one p periods earlier
+    last = np.sqrt(np.sum((x[-1] - x[-1 - np.arange(1, top + 1)]) ** 2, axis=1))
+    for p in np.flatnonzero(last <= limit) + 1:
+        p = int(p)
+        diff = x[p:] - x[:-p]
+        if float(np.max(np.sqrt(np.sum(diff * diff, axis=1)))) <= limit:
+            return p
+    return 0
+
+
+def _fit(vector: np.ndarray, n: int) -> np.ndarray:
+    """A modal vector for n modes: truncated, or padded with zeros (beam.modes sweeps)."""
+    out = np.zeros(n)
+    k = min(n, vector.shape[0])
+    out[:k] = vector[:k]
+    return out
+
+
+def _model_for_state(model, scene: Scene, eta: np.ndarray, deta: np.ndarray):
+    """The model, or one that keeps every mode if the start state moves a dropped mode.
+
+    ``prepare`` decides which modes to simulate from the scene's own initial state; a
+    continuation start state may move modes that the scene would drop (when the swept
+    parameter moves x_i or x_f), and those must not be lost.
+    """
+    mask = np.zeros(model.n_modes, dtype=bool)
+    mask[model.active] = True
+    moving = (eta != 0.0) | (deta != 0.0)
+    if not np.any(moving & ~mask):
+        return model
+    return prepare(scene, reduce=False)
+
+
+def simulate_point(scene: Scene, transient_periods: int, record_periods: int, max_period: int,
+                   tolerance: float, state=None) -> dict:
+    """Simulate one sweep point and reduce it to stroboscopic samples and per-period data.
+
+    ``state`` = (eta, deta) over the scene's modes starts the run there (continuation),
+    else the scene's initial state.  Returns the per-point arrays of a sweep (without
+    ``pid``, ``message`` and ``wall_time``); ``carry_*`` is the state for the next point.
+    """
+    model = prepare(scene)
+    n = scene.beam.modes
+    omega = scene.forcing.omega
+    period = 2.0 * math.pi / omega
+    tr, rec = transient_periods, record_periods
+    times = strobe_times(omega, tr, rec)
+    t_end = (tr + rec) * period
+    eta = deta = None
+    if state is not None:
+        eta, deta = _fit(state[0], n), _fit(state[1], n)
+        model = _model_for_state(model, scene, eta, deta)
+    res = run_model(model, scene, t_end, eta=eta, deta=deta, t_record=tr * period,
+                    sample_times=times)
+    act = model.active
+    na = act.size
+    k = res.samples.shape[0]
+    status = res.status
+    strobe = np.full((rec, 2), np.nan)
+    if k:
+        strobe[:k, 0] = res.samples[:, :na] @ model.phi_impact
+        strobe[:k, 1] = res.samples[:, na:] @ model.phi_impact
+    if status == st.OK and not (np.all(np.isfinite(res.samples)) and np.all(np.isfinite(res.eta))
+                                and np.all(np.isfinite(res.deta)) and k == rec):
+        status = st.NONFINITE
+    # impacts binned by forcing period; a period counts only if the run got through it
+    complete = rec if status == st.OK else max(0, min(rec, int(math.floor(res.t_reached / period + 1e-9)) - tr))
+    impacts = np.full(rec, np.nan)
+    vmax = np.full(rec, np.nan)
+    if complete:
+        t_imp = res.impacts[:, 0]
+        idx = np.floor(t_imp / period).astype(np.int64) - tr
+        idx = np.clip(idx, 0, rec - 1)
+        keep = idx < complete
+        idx, v = idx[keep], res.impacts[keep, 1]
+        counts = np.bincount(idx, minlength=rec)[:complete]
+        impacts[:complete] = counts
+        best = np.full(rec, -np.inf)
+        np.maximum.at(best, idx, v)
+        best = best[:complete]
+        vmax[:complete] = np.where(counts > 0, best, np.nan)
+    p = classify_orbit(res.samples, model.omega, max_period, tolerance) if status == st.OK else 0
+    orbit_impacts = int(np.sum(impacts[rec - p:])) if p else -1
+    eta_last = np.full(n, np.nan)
+    deta_last = np.full(n, np.nan)
+    if k == rec:
+        eta_last[:] = 0.0
+        deta_last[:] = 0.0
+        eta_last[act] = res.samples[-1, :na]
+        deta_last[act] = res.samples[-1, na:]
+    # the state handed to the next point of a continuation chain (forcing phase zero)
+    if status == st.OK:
+        carry = (res.eta.copy(), res.deta.copy())
+    elif k and np.all(np.isfinite(res.samples[k - 1])):
+        ce, cd = np.zeros(n), np.zeros(n)
+        ce[act] = res.samples[k - 1, :na]
+        cd[act] = res.samples[k - 1, na:]
+        carry = (ce, cd)
+    else:
+        carry = (eta, deta) if state is not None else None
+    return dict(
+        status=int(status), strobe=strobe, impacts=impacts, max_impact_velocity=vmax,
+        orbit_period=int(p), orbit_impacts=orbit_impacts,
+        periods_reached=res.t_reached / period, impacts_total=int(res.impacts_total),
+        eta_last=eta_last, eta_dot_last=deta_last, eta_final=res.eta.copy(),
+        eta_dot_final=res.deta.copy(), carry=carry,
+    )
+
+
+def _failed_point(n_modes: int, rec: int, status: int, state) -> dict:
+    nan_m = np.full(n_modes, np.nan)
+    return dict(status=int(status), strobe=np.full((rec, 2), np.nan), impacts=np.full(rec, np.nan),
+                max_impact_velocity=np.full(rec, np.nan), orbit_period=0, orbit_impacts=-1,
+                periods_reached=0.0, impacts_total=0, eta_last=nan_m, eta_dot_last=nan_m,
+                eta_final=nan_m, eta_dot_final=nan_m, carry=state)
+
+
+def _pad(vector, n, fill=np.nan):
+    out = np.full(n, fill)
+    v = np.asarray(vector, dtype=np.float64)[:n]
+    out[: v.shape[0]] = v
+    return out
+
+
+@dataclass(frozen=True)
+class _Core:
+    """What a worker needs: the spec without its file text (kept in the parent)."""
+
+    spec: SweepSpec
+    n_modes_max: int
+
+
+def _pin_threads():
+    """Numba (and BLAS, through joblib/loky) at one thread per worker; returns the old count."""
+    try:
+        import numba
+
+        old = numba.get_num_threads()
+        numba.set_num_threads(1)
+        return old
+    except Exception:  # pragma: no cover - numba without a threading layer
+        return None
+
+
+def _restore_threads(old):
+    if old is not None:
+        import numba
+
+        numba.set_num_threads(old)
+
+
+def _bifurcation_chunk(core: _Core, pieces) -> dict:
+    spec = core.spec
+    rec = spec.record_periods
+    nm = core.n_modes_max
+    rows = []
+    for ids, chained, start in pieces:
+        state = start
+        for pid in ids:
+            t0 = time.perf_counter()
+            message = ""
+            given = state if chained else None
+            try:
+                scene = point_scene(spec, pid)
+                out = simulate_point(scene, spec.transient_periods, rec, spec.max_period,
+                                     spec.tolerance, state=given)
+            except Exception as exc:  # one bad point never stops the sweep
+                out = _failed_point(_point_modes(spec, pid), rec, ERROR, given)
+                message = f"{type(exc).__name__}: {exc}"
+            if out["status"] != st.OK and not message:
+                message = st.MESSAGES.get(out["status"], "")
+            out["wall_time"] = time.perf_counter() - t0
+            out["pid"] = pid
+            out["message"] = message
+            state = out.pop("carry")
+            out["carry_valid"] = state is not None
+            out["carry_eta"] = _pad(state[0], nm, 0.0) if state is not None else np.zeros(nm)
+            out["carry_deta"] = _pad(state[1], nm, 0.0) if state is not None else np.zeros(nm)
+            for key in ("eta_last", "eta_dot_last", "eta_final", "eta_dot_final"):
+                out[key] = _pad(out[key], nm)
+            rows.append(out)
+    return _stack(rows)
+
+
+def _stack(rows: list[dict]) -> dict:
+    result = {}
+    for key in rows[0]:
+        values = [r[key] for r in rows]
+        result[key] = np.array(values, dtype=str) if key == "message" else np.array(values)
+    return result
+
+
+# --------------------------------------------------------------------------- timing
+
+
+def _timing_scene(spec: SweepSpec, law: str, modes: int, method: str) -> Scene:
+    scene = with_value(spec.base, "beam.modes", modes)
+    scene = with_value(scene, "obstacle.law", law)
+    return with_value(scene, "solver.method", method)
+
+
+def _stop_history(scene: Scene, times: np.ndarray):
+    model = prepare(scene)
+    res = run_model(model, scene, scene.solver.t_end, sample_times=times)
+    na = model.active.size
+    return res, res.samples[:, :na] @ model.phi_impact
+
+
+def _timing_chunk(core: _Core, pieces) -> dict:
+    spec = core.spec
+    laws, methods, modes = (a.values for a in spec.axes)
+    nm = len(methods)
+    rows = []
+    for ids, _, _ in pieces:
+        for pid in ids:
+            li, mi = divmod(pid, len(modes))
+            law, m = laws[li], modes[mi]
+            wall = np.full((nm, spec.repeats), np.nan)
+            impacts = np.full(nm, -1, dtype=np.int64)
+            error = np.full(nm, np.nan)
+            status = np.full(nm, ERROR, dtype=np.int64)
+            messages = [""] * nm
+            try:
+                ref_scene = _timing_scene(spec, law, m, "exact")
+                times = np.linspace(0.0, ref_scene.solver.t_end, spec.error_samples)
+                ref, w_ref = _stop_history(ref_scene, times)
+            except Exception as exc:
+                ref, w_ref = None, None
+                messages = [f"exact reference: {type(exc).__name__}: {exc}"] * nm
+            for c, method in enumerate(methods):
+                try:
+                    scene = _timing_scene(spec, law, m, method)
+                    res, w = _stop_history(scene, times)          # warm-up, and the error
+                    impacts[c] = res.impacts_total
+                    status[c] = res.status
+                    if w_ref is not None:
+                        k = min(w.shape[0], w_ref.shape[0])
+                        error[c] = float(np.max(np.abs(w[:k] - w_ref[:k]))) if k else np.nan
+                    for r in range(spec.repeats):
+                        t0 = time.perf_counter()
+                        model = prepare(scene)
+                        run_model(model, scene, scene.solver.t_end)
+                        wall[c, r] = time.perf_counter() - t0
+                    if res.status != st.OK:
+                        messages[c] = st.MESSAGES.get(res.status, "")
+                except Exception as exc:
+                    status[c] = ERROR
+                    messages[c] = f"{type(exc).__name__}: {exc}"
+            rows.append(dict(pid=pid, wall_time=wall, impacts=impacts, error=error, status=status,
+                             message=np.array(messages, dtype=str)))
+    out = {k: np.array([r[k] for r in rows]) for k in ("pid", "wall_time", "impacts", "error", "status")}
+    out["message"] = np.array([r["message"] for r in rows], dtype=str).reshape(len(rows), nm)
+    return out
+
+
+def _run_chunk(core: _Core, chunk_id: int, pieces):
+    """Worker entry point: one chunk in, (chunk_id, arrays) out.  Pure: writes no files."""
+    old = _pin_threads()
+    try:
+        if core.spec.kind == "timing":
+            return chunk_id, _timing_chunk(core, pieces)
+        return chunk_id, _bifurcation_chunk(core, pieces)
+    finally:
+        _restore_threads(old)
+
+
+# --------------------------------------------------------------------------- planning
+
+
+@dataclass(frozen=True)
+class Chunk:
+    """One unit of scheduling: pieces of (point ids, chained?, chain name for the start)."""
+
+    id: int
+    wave: int
+    pieces: tuple        # ((ids tuple, chained bool, previous chunk id or -1), ...)
+    cost: float
+
+    @property
+    def n_points(self) -> int:
+        return sum(len(p[0]) for p in self.pieces)
+
+
+def _split_by_cost(costs: list[float], parts: int) -> list[tuple[int, int]]:
+    """Cut a sequence into <= parts contiguous (start, stop) ranges of about equal total cost."""
+    n = len(costs)
+    parts = max(1, min(parts, n))
+    cum = np.cumsum(costs)
+    total = cum[-1]
+    cuts = [0]
+    for q in range(1, parts):
+        c = int(np.searchsorted(cum, total * q / parts, side="left")) + 1
+        c = min(max(c, cuts[-1] + 1), n - (parts - q))
+        cuts.append(c)
+    cuts.append(n)
+    return [(a, b) for a, b in zip(cuts[:-1], cuts[1:]) if b > a]
+
+
+def plan_chunks(spec: SweepSpec) -> list[Chunk]:
+    """Chunks of work, determined by the sweep file alone (never by the number of jobs)."""
+    if spec.kind == "timing":
+        n = spec.n_points
+        modes = spec.axes[2].values
+        costs = [len(spec.axes[1].values) * (spec.repeats + 2) * modes[p % len(modes)] ** 2
+                 for p in range(n)]
+        ranges = _split_by_cost(costs, spec.chunks or n)
+        return [Chunk(c, 0, ((tuple(range(a, b)), False, -1),), float(sum(costs[a:b])))
+                for c, (a, b) in enumerate(ranges)]
+    nd, n1, n2 = spec.shape
+    if spec.continuation == "none":
+        ids = list(range(spec.n_points))
+        costs = [_point_cost(spec, p) for p in ids]
+        ranges = _split_by_cost(costs, spec.chunks or DEFAULT_CHUNKS)
+        return [Chunk(c, 0, ((tuple(ids[a:b]), False, -1),), float(sum(costs[a:b])))
+                for c, (a, b) in enumerate(ranges)]
+    axis = spec.axes[0]
+    order = (sorted(range(n1), key=lambda i: axis.values[i]) if axis.numeric else list(range(n1)))
+    chains = []
+    for d, direction in enumerate(spec.directions):
+        seq = order if direction == "up" else order[::-1]
+        for j in range(n2):
+            chains.append([(d * n2 + j) * n1 + i for i in seq])
+    segments = spec.chunks or DEFAULT_SEGMENTS
+    chunks = []
+    per_chain = []
+    for chain in chains:
+        costs = [_point_cost(spec, p) for p in chain]
+        per_chain.append([(chain[a:b], float(sum(costs[a:b])))
+                          for a, b in _split_by_cost(costs, segments)])
+    waves = max(len(s) for s in per_chain)
+    previous = [-1] * len(chains)
+    for w in range(waves):
+        for c, segs in enumerate(per_chain):
+            if w < len(segs):
+                ids, cost = segs[w]
+                chunk = Chunk(len(chunks), w, ((tuple(ids), True, previous[c]),), cost)
+                previous[c] = chunk.id
+                chunks.append(chunk)
+    return chunks
+
+
+# --------------------------------------------------------------------------- checkpoints
+
+
+def checkpoint_dir_for(output: str | os.PathLike[str]) -> str:
+    """Where the chunks of a sweep writing ``output`` are checkpointed: ``<output>.parts``."""
+    return os.fspath(output) + ".parts"
+
+
+def _atomic_write(path: str, write) -> None:
+    directory = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=directory)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            write(fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+        raise
+
+
+class _Checkpoints:
+    """Finished chunks on disk next to the output (parent process only)."""
+
+    FINGERPRINT = "fingerprint.json"
+
+    def __init__(self, directory: str, spec: SweepSpec, n_chunks: int):
+        self.dir = directory
+        self.meta = {"fingerprint": sweep_fingerprint(spec), "vibroimpact_version": __version__,
+                     "sweep_file": spec.source, "chunks": n_chunks}
+
+    def _chunk_path(self, cid: int) -> str:
+        return os.path.join(self.dir, f"chunk-{cid:06d}.npz")
+
+    def check(self, resume: bool) -> None:
+        """Refuse to mix: an existing directory needs ``resume`` and a matching fingerprint."""
+        if not os.path.isdir(self.dir):
+            if os.path.exists(self.dir):
+                raise ValueError(f"{self.dir}: exists and is not a checkpoint directory")
+            return
+        meta_path = os.path.join(self.dir, self.FINGERPRINT)
+        chunks = [f for f in os.listdir(self.dir) if f.startswith("chunk-")]
+        if not os.path.exists(meta_path):
+            if chunks:
+                raise ValueError(f"{self.dir}: checkpoints without {self.FINGERPRINT}; "
+                                 "delete the directory to start over")
+            return
+        if not resume:
+            raise ValueError(f"{self.dir}: checkpoints of an unfinished sweep exist; rerun with "
+                             "--resume to continue it, or delete the directory to start over")
+        try:
+            with open(meta_path, encoding="utf-8") as fh:
+                old = json.load(fh)
+        except (OSError, ValueError) as err:
+            raise ValueError(f"{meta_path}: unreadable ({err}); delete {self.dir} to start over") from None
+        if old.get("fingerprint") != self.meta["fingerprint"]:
+            why = ("the vibroimpact version differs "
+                   f"({old.get('vibroimpact_version')} != {__version__})"
+                   if old.get("vibroimpact_version") != __version__
+                   else "the sweep file or its base scene changed")
+            raise ValueError(f"--resume: {self.dir} was made by a different sweep ({why}; "
+                             f"fingerprint {str(old.get('fingerprint'))[:12]} != "
+                             f"{self.meta['fingerprint'][:12]}); delete it to start over")
+        if old.get("chunks") != self.meta["chunks"]:
+            raise ValueError(f"--resume: {self.dir} has a different chunking; delete it to start over")
+
+    def open(self) -> dict[int, dict]:
+        """Create the directory (and fingerprint) if needed; return the finished chunks."""
+        os.makedirs(self.dir, exist_ok=True)
+        meta_path = os.path.join(self.dir, self.FINGERPRINT)
+        if not os.path.exists(meta_path):
+            text = json.dumps(self.meta, indent=1).encode("utf-8")
+            _atomic_write(meta_path, lambda fh: fh.write(text))
+        done = {}
+        for name in sorted(os.listdir(self.dir)):
+            path = os.path.join(self.dir, name)
+            if name.startswith(".tmp-"):
+                os.remove(path)           # a write that a kill interrupted
+            elif name.startswith("chunk-") and name.endswith(".npz"):
+                try:
+                    cid = int(name[6:-4])
+                    with np.load(path, allow_pickle=False) as z:
+                        done[cid] = {k: z[k] for k in z.files}
+                except (OSError, ValueError) as err:
+                    raise ValueError(f"{path}: unreadable checkpoint ({err}); delete it and "
+                                     "resume again") from None
+        return done
+
+    def save(self, cid: int, arrays: dict) -> None:
+        _atomic_write(self._chunk_path(cid), lambda fh: np.savez(fh, **arrays))
+
+    def remove(self) -> None:
+        import shutil
+
+        shutil.rmtree(self.dir, ignore_errors=True)
+
+
+# --------------------------------------------------------------------------- driver
+
+
+class _Backend:
+    """joblib's loky (jobs > 1), in-process (jobs = 1), or dask (scheduler / dask_local)."""
+
+    def __init__(self, jobs: int, scheduler: str | None, dask_local: int | None):
+        self.jobs = jobs
+        self.scheduler = scheduler
+        self.dask_local = dask_local
+        self._stack = None
+
+    def __enter__(self):
+        import contextlib
+
+        self._stack = contextlib.ExitStack()
+        if self.scheduler is None and self.dask_local is None:
+            return self
+        try:
+            from dask.distributed import Client, LocalCluster
+        except ImportError:
+            raise ValueError("--scheduler/--dask-local need the optional dask extra: "
+                             "pip install 'vibroimpact[dask]'") from None
+        if self.scheduler is not None:
+            try:
+                self.client = self._stack.enter_context(Client(self.scheduler))
+            except (OSError, TimeoutError, ValueError) as err:
+                self._stack.close()
+                raise ValueError(f"--scheduler {self.scheduler}: cannot connect ({err})") from None
+        else:
+            cluster = self._stack.enter_context(LocalCluster(
+                n_workers=self.dask_local, threads_per_worker=1, processes=True,
+                dashboard_address=None, host="127.0.0.1"))
+            self.client = self._stack.enter_context(Client(cluster))
+        return self
+
+    def __exit__(self, *exc):
+        self._stack.close()
+        return False
+
+    def map(self, tasks):
+        """Run (core, cid, pieces) tasks; yield results as they finish."""
+        import joblib
+
+        if self.scheduler is None and self.dask_local is None:
+            if self.jobs == 1:
+                for task in tasks:
+                    yield _run_chunk(*task)
+                return
+            with joblib.parallel_config(backend="loky", inner_max_num_threads=1):
+                parallel = joblib.Parallel(n_jobs=self.jobs, return_as="generator_unordered",
+                                           batch_size=1)
+                yield from parallel(joblib.delayed(_run_chunk)(*t) for t in tasks)
+            return
+        with joblib.parallel_config(backend="dask"):
+            parallel = joblib.Parallel(n_jobs=-1, return_as="generator_unordered", batch_size=1)
+            yield from parallel(joblib.delayed(_run_chunk)(*t) for t in tasks)
+
+
+def _start_state(done: dict, chunk: Chunk, piece) -> tuple | None:
+    prev = piece[2]
+    if prev < 0:
+        return None
+    r = done[prev]
+    if not bool(r["carry_valid"][-1]):
+        return None
+    return (r["carry_eta"][-1].copy(), r["carry_deta"][-1].copy())
+
+
+def run_sweep(spec: SweepSpec, *, jobs: int = 1, checkpoint_dir: str | None = None,
+              resume: bool = False, scheduler: str | None = None, dask_local: int | None = None,
+              progress: bool = False):
+    """Run a sweep and return its Dataset (bifurcation or timing).
+
+    ``jobs``: local worker processes (joblib/loky; 1 = in this process).  ``scheduler`` /
+    ``dask_local``: run on a Dask cluster instead.  ``checkpoint_dir``: write each finished
+    chunk there; with ``resume`` the chunks already there are reused (fingerprint checked).
+    ``progress``: a tqdm bar on stderr.  The result does not depend on ``jobs`` or the backend
+    (apart from ``wall_time``).
+    """
+    if not isinstance(jobs, int) or isinstance(jobs, bool) or jobs < 1:
+        raise _fail("--jobs", jobs, "must be an integer >= 1")
+    if dask_local is not None and (not isinstance(dask_local, int) or dask_local < 1):
+        raise _fail("--dask-local", dask_local, "must be an integer >= 1")
+    if scheduler is not None and dask_local is not None:
+        raise ValueError("--scheduler and --dask-local cannot be combined")
+    chunks = plan_chunks(spec)
+    store = None
+    if checkpoint_dir is not None:
+        store = _Checkpoints(os.fspath(checkpoint_dir), spec, len(chunks))
+        store.check(resume)
+    core = _Core(dataclasses.replace(spec, text=""), spec.n_modes_max)
+    from tqdm import tqdm
+
+    with _Backend(jobs, scheduler, dask_local) as backend:
+        done = store.open() if store is not None else {}
+        done = {cid: r for cid, r in done.items() if cid < len(chunks)}
+        bar = tqdm(total=spec.n_points, initial=sum(chunks[c].n_points for c in done),
+                   unit="pt", disable=not progress, file=sys.stderr, dynamic_ncols=True,
+                   desc=os.path.basename(spec.source) if spec.source else "sweep")
+        try:
+            for wave in sorted({c.wave for c in chunks}):
+                todo = sorted((c for c in chunks if c.wave == wave and c.id not in done),
+                              key=lambda c: -c.cost)
+                tasks = [(core, c.id, tuple((p[0], p[1], _start_state(done, c, p))
+                                            for p in c.pieces)) for c in todo]
+                for cid, arrays in backend.map(tasks):
+                    if store is not None:
+                        store.save(cid, arrays)
+                    done[cid] = arrays
+                    bar.update(chunks[cid].n_points)
+        finally:
+            bar.close()
+    ds = (_timing_dataset if spec.kind == "timing" else _bifurcation_dataset)(spec, done)
+    return ds
+
+
+# --------------------------------------------------------------------------- datasets
+
+
+def _gather(spec: SweepSpec, done: dict) -> dict:
+    """Concatenate the chunk arrays and put every point at its flat id."""
+    parts = [done[c] for c in sorted(done)]
+    pid = np.concatenate([p["pid"] for p in parts])
+    if pid.size != spec.n_points or np.unique(pid).size != pid.size:
+        raise RuntimeError("sweep: finished chunks do not cover every point exactly once")
+    order = np.argsort(pid)
+    out = {}
+    for key in parts[0]:
+        values = np.concatenate([p[key] for p in parts])
+        out[key] = values[order]
+    return out
+
+
+def _status_var(codes, dims):
+    import xarray as xr
+
+    names = sorted(STATUS_NAMES)
+    return xr.Variable(dims, np.asarray(codes, dtype=np.int8), {
+        "long_name": "simulation status",
+        "flag_values": np.array(names, dtype=np.int8),
+        "flag_meanings": " ".join(STATUS_NAMES[c] for c in names),
+        "comment": "; ".join(f"{STATUS_NAMES[c]}: {st.MESSAGES.get(c, 'the point raised an exception (see message)')}"
+                             for c in names if c != st.CAPACITY),
+    })
+
+
+def _common_attrs(spec: SweepSpec, title: str) -> dict:
+    return dict(
+        title=title, kind=spec.kind, vibroimpact_version=__version__,
+        sweep_file=os.path.basename(spec.source), sweep_toml=spec.text,
+        scene_toml=scene_to_toml(spec.base), fingerprint=sweep_fingerprint(spec),
+        Conventions="CF-1.8",
+    )
+
+
+def _var(dims, data, long_name, units="1", **extra):
+    import xarray as xr
+
+    return xr.Variable(dims, data, {"long_name": long_name, "units": units, **extra})
+
+
+def _bifurcation_dataset(spec: SweepSpec, done: dict):
+    import xarray as xr
+
+    g = _gather(spec, done)
+    nd, n1, n2 = spec.shape
+    rec = spec.record_periods
+    two_d = len(spec.axes) > 1
+    both = spec.continuation == "both"
+    names = [a.name for a in spec.axes]
+    point_dims = (("direction",) if both else ()) + tuple(names)
+
+    def shaped(values, extra=()):
+        a = np.asarray(values).reshape((nd, n2, n1) + tuple(extra))
+        a = np.moveaxis(a, 2, 1)            # (nd, n1, n2, ...)
+        if not two_d:
+            a = a[:, :, 0]
+        if not both:
+            a = a[0]
+        return a
+
+    pdims = point_dims + ("period",)
+    mdims = point_dims + ("mode",)
+    strobe = shaped(g["strobe"], (rec, 2))
+    nm = g["eta_last"].shape[1]
+    data = {
+        "strobe_w": _var(pdims, strobe[..., 0], "displacement w at the stop x_i at forcing phase zero"),
+        "strobe_v": _var(pdims, strobe[..., 1], "velocity dw/dt at the stop x_i at forcing phase zero"),
+        "impacts": _var(pdims, shaped(g["impacts"], (rec,)),
+                        "impacts in the forcing period starting at this sample",
+                        comment="NaN: period not completed (the run stopped earlier)"),
+        "max_impact_velocity": _var(pdims, shaped(g["max_impact_velocity"], (rec,)),
+                                    "largest pre-impact velocity at x_i in the forcing period",
+                                    comment="NaN: no impact in the period, or period not completed"),
+        "orbit_period": _var(point_dims, shaped(g["orbit_period"]).astype(np.int16),
+                             "smallest repeating period of the stroboscopic modal state, in forcing periods",
+                             comment=f"0: none up to min(max_period, record_periods // 2) = "
+                                     f"{min(spec.max_period, rec // 2)} within tolerance "
+                                     f"{spec.tolerance:g} (quasi-periodic, chaotic, not settled, or "
+                                     "the run did not finish)"),
+        "orbit_impacts": _var(point_dims, shaped(g["orbit_impacts"]).astype(np.int32),
+                              "impacts per orbit period: n of the (p, n) label",
+                              comment="-1 where orbit_period is 0"),
+        "orbit_label": _var(point_dims, shaped(np.array(
+            [f"({p},{n})" if p else "" for p, n in zip(g["orbit_period"], g["orbit_impacts"])],
+            dtype=object)), "(p, n): n impacts per p forcing periods", units=""),
+        "status": _status_var(shaped(g["status"]), point_dims),
+        "message": _var(point_dims, shaped(np.asarray(g["message"], dtype=object)),
+                        "status message or error of the point", units=""),
+        "wall_time": _var(point_dims, shaped(g["wall_time"]), "wall-clock time of the point", "s"),
+        "periods_reached": _var(point_dims, shaped(g["periods_reached"]),
+                                "forcing periods simulated (t_reached * omega / 2 pi)"),
+        "impacts_total": _var(point_dims, shaped(g["impacts_total"]).astype(np.int64),
+                              "impacts in the whole run, transient included"),
+        "eta_last": _var(mdims, shaped(g["eta_last"], (nm,)),
+                         "modal displacement at the last stroboscopic sample"),
+        "eta_dot_last": _var(mdims, shaped(g["eta_dot_last"], (nm,)),
+                             "modal velocity at the last stroboscopic sample"),
+        "eta_final": _var(mdims, shaped(g["eta_final"], (nm,)),
+                          "modal displacement at the end of the run (t_reached)"),
+        "eta_dot_final": _var(mdims, shaped(g["eta_dot_final"], (nm,)),
+                              "modal velocity at the end of the run (t_reached)"),
+    }
+    coords = {}
+    for axis in spec.axes:
+        values = np.array(axis.values, dtype=object if not axis.numeric else None)
+        coords[axis.name] = (axis.name, values, {"long_name": axis.path, "units": "1" if axis.numeric else ""})
+    coords["period"] = ("period", np.arange(spec.transient_periods, spec.transient_periods + rec),
+                        {"long_name": "forcing period index k of the sample at t = k 2 pi / omega",
+                         "units": "1"})
+    coords["mode"] = ("mode", np.arange(1, nm + 1), {"long_name": "mode number j"})
+    if both:
+        coords["direction"] = ("direction", np.array(["up", "down"], dtype=object),
+                               {"long_name": "continuation direction"})
+    attrs = _common_attrs(spec, "vibroimpact bifurcation sweep")
+    attrs.update(
+        parameter=spec.axes[0].path, parameter2=spec.axes[1].path if two_d else "",
+        continuation=spec.continuation, transient_periods=spec.transient_periods,
+        record_periods=rec, max_period=spec.max_period, tolerance=spec.tolerance,
+        points=spec.n_points,
+        statuses=", ".join(f"{STATUS_NAMES[c]} {int(np.sum(g['status'] == c))}"
+                           for c in sorted(STATUS_NAMES) if np.any(g["status"] == c)),
+    )
+    return xr.Dataset(data, coords=coords, attrs=attrs)
+
+
+def _timing_dataset(spec: SweepSpec, done: dict):
+    import xarray as xr
+
+    g = _gather(spec, done)
+    laws, methods, modes = (a.values for a in spec.axes)
+    nl, nm, nk = len(laws), len(methods), len(modes)
+
+    def shaped(values, extra=()):
+        a = np.asarray(values).reshape((nl, nk, nm) + tuple(extra))
+        return np.moveaxis(a, 2, 1)         # (law, method, modes, ...)
+
+    dims = ("law", "method", "modes")
+    wall = shaped(g["wall_time"], (spec.repeats,))
+    data = {
+        "wall_time": _var(dims + ("repeat",), wall, "wall-clock time of one run (prepare + simulate), warm", "s"),
+        "wall_time_median": _var(dims, np.median(wall, axis=-1), "median wall-clock time over the repeats", "s"),
+        "impacts": _var(dims, shaped(g["impacts"]).astype(np.int64), "impacts in the run"),
+        "error": _var(dims, shaped(g["error"]),
+                      "max |w(x_i, t) - w_exact(x_i, t)| against the exact method (same law and modes)",
+                      comment=f"over {spec.error_samples} evenly spaced times in [0, t_end]"),
+        "status": _status_var(shaped(g["status"]), dims),
+        "message": _var(dims, shaped(np.asarray(g["message"], dtype=object)), "status message", units=""),
+    }
+    coords = {
+        "law": ("law", np.array(laws, dtype=object), {"long_name": "obstacle.law"}),
+        "method": ("method", np.array(methods, dtype=object), {"long_name": "solver.method"}),
+        "modes": ("modes", np.array(modes, dtype=np.int64), {"long_name": "beam.modes"}),
+        "repeat": ("repeat", np.arange(spec.repeats), {"long_name": "timed repetition"}),
+    }
+    attrs = _common_attrs(spec, "vibroimpact timing sweep")
+    attrs.update(t_end=spec.base.solver.t_end, repeats=spec.repeats, reference_method="exact",
+                 skipped="; ".join(spec.skipped), error_samples=spec.error_samples)
+    return xr.Dataset(data, coords=coords, attrs=attrs)
+
+
+def write_sweep(ds, path: str | os.PathLike[str], complevel: int = 4) -> None:
+    """Write a sweep Dataset as compressed netCDF4, atomically (temp file, then rename)."""
+    from .dataset import write_netcdf
+
+    ds = ds.copy()
+    for name, var in ds.variables.items():
+        if var.dtype.kind in "fiub":
+            var.encoding = {"zlib": True, "complevel": complevel, "shuffle": True}
+        else:
+            var.encoding = {}
+    write_netcdf(ds, path)
