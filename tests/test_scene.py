@@ -593,7 +593,7 @@ def test_valid_paths():
     assert paths[:3] == ["beam.modes", "beam.boundary", "beam.damping"]
     assert "obstacle.points" in paths and "output.sample_dt" in paths
     assert "solver.grazing_window" in paths
-    assert "initial.modal_velocity" in paths and len(paths) == len(set(paths)) == 24
+    assert "initial.modal_velocity" in paths and len(paths) == len(set(paths)) == 25
 
 
 def test_flatten_scene():

@@ -222,3 +222,31 @@ def test_overrides_are_validated():
         vi.simulate(free_scene(), t_end=-1.0)
     with pytest.raises(ValueError, match="solver.method"):
         vi.simulate(free_scene(), method="ode45")
+
+
+@pytest.mark.parametrize("scene", [
+    forced_scene(t_end=20.0, restitution=1.0, omega=W1),
+    forced_scene(t_end=20.0, restitution=0.8),
+    forced_scene(t_end=20.0, restitution=0.5, omega=W1, damping=0.02),
+    free_scene(t_end=20.0, restitution=0.7),
+], ids=["resonant-R1", "R08", "damped-resonant", "free-R07"])
+def test_energy_balance_closes(scene):
+    """E_final - E_initial = work of the force - impact losses - damping, with the work and
+    the dissipation integrated independently of the propagated state."""
+    ds = vi.simulate(scene)
+    a = ds.attrs
+    assert a["status"] == "ok"
+    assert abs(a["energy_residual"]) < 1e-11
+    lost = np.sum(ds.energy_before.values - ds.energy_after.values)
+    assert a["energy_lost_impacts"] == pytest.approx(lost, rel=1e-12, abs=1e-12 * a["energy_initial"] + 1e-12)
+    if scene.beam.damping:
+        assert a["energy_lost_damping"] > 0
+    if not scene.forcing.amplitude:
+        assert a["work_force"] == 0.0
+
+
+def test_energy_audit_can_be_switched_off():
+    ds = vi.simulate(with_value(forced_scene(t_end=2.0), "solver.energy_audit", False))
+    assert math.isnan(ds.attrs["work_force"]) and math.isnan(ds.attrs["energy_residual"])
+    free = vi.simulate(with_value(free_scene(t_end=2.0, restitution=0.5), "solver.energy_audit", False))
+    assert abs(free.attrs["energy_residual"]) < 1e-12     # nothing to integrate: still exact

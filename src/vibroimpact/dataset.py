@@ -81,10 +81,10 @@ def simulation_dataset(scene, model, result, sample_times=None):
 
     e_init = float(model.energy(model.eta0[model.active], model.deta0[model.active]))
     e_final = float(modal.energy(result.eta, result.deta, modal.frequencies(n)))
-    conservative = not model.forced and scene.beam.damping == 0.0
-    work = 0.0 if not model.forced else math.nan
-    scale = max(e_init, e_final, result.energy_lost, 1e-300)
-    residual = ((e_final - e_init + result.energy_lost) / scale) if conservative else math.nan
+    work = result.work_force
+    lost = result.energy_lost + result.energy_damped
+    scale = max(e_init, e_final, abs(work), lost, 1e-300)
+    residual = (e_final - e_init - work + lost) / scale
     attrs = scene_attributes(scene)
     attrs.update(
         title="vibroimpact simulation",
@@ -99,13 +99,17 @@ def simulation_dataset(scene, model, result, sample_times=None):
         root_iterations=result.root_iterations,
         energy_initial=e_init,
         energy_final=e_final,
-        energy_lost=result.energy_lost,
+        energy_lost=lost,
+        energy_lost_impacts=result.energy_lost,
+        energy_lost_damping=result.energy_damped,
         work_force=work,
         energy_residual=residual,
         energy_balance_note=(
-            "energy_residual = (E_final - E_initial + energy_lost) / energy scale"
-            if conservative else
-            "work_force and energy_residual for forced or damped scenes are not computed yet"),
+            "energy_residual = (E_final - E_initial - work_force + energy_lost) / "
+            "max(E_initial, E_final, |work_force|, energy_lost); work and damping are integrated "
+            "independently of the propagated state (Gauss-Legendre); energy_lost_impacts "
+            "includes the normal kinetic energy removed when the beam starts or ends sticking; "
+            "NaN when solver.energy_audit is off in a forced or damped scene"),
         min_impact_velocity=result.min_impact_velocity if result.impacts_total else math.nan,
         grazing_margin=result.grazing_margin if math.isfinite(result.grazing_margin) else math.nan,
         dropped_modes=", ".join(str(j) for j in model.dropped),
@@ -123,8 +127,11 @@ def write_netcdf(ds, path):
     directory = os.path.dirname(os.path.abspath(path))
     fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".nc", dir=directory)
     os.close(fd)
+    umask = os.umask(0)
+    os.umask(umask)
     try:
         ds.to_netcdf(tmp, engine="netcdf4", format="NETCDF4")
+        os.chmod(tmp, 0o666 & ~umask)          # mkstemp's 0600 is not what a user expects
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

@@ -196,6 +196,13 @@ def _optional_floats(field_name: str, value: Any, **bounds: Any) -> tuple[float,
     return None if value is None else _floats(field_name, value, **bounds)
 
 
+def _flag(field_name: str, value: Any) -> bool:
+    """A true/false switch: only booleans (TOML true/false)."""
+    if not isinstance(value, bool | np.bool_):
+        raise _fail(field_name, value, "must be true or false")
+    return bool(value)
+
+
 def _choice(
     field_name: str, value: Any, allowed: tuple[str, ...], implemented: set[str] | None = None
 ) -> str:
@@ -345,6 +352,10 @@ class Solver:
     grazing_window: float = 1e-2
     """Approaches closer than this to the stop are walked with steps that locate their
     maximum (the grazing margin); farther ones may be stepped over by amplitude bounds."""
+    energy_audit: bool = True
+    """Integrate the work of the force and the damping dissipation (Gauss-Legendre on each
+    flight/held segment) so that energy_residual is an independent check; costs extra
+    evaluations in forced or damped scenes, so sweeps turn it off."""
 
     def __post_init__(self) -> None:
         _check(self, "method", _choice, allowed=METHODS, implemented=IMPLEMENTED_METHODS)
@@ -355,6 +366,7 @@ class Solver:
         _check(self, "time_rtol", _number, lo=1e-16, hi=1e-3)
         _check(self, "chatter_velocity_tol", _number, lo=0.0, hi=1.0, lo_open=True, hi_open=True)
         _check(self, "grazing_window", _number, lo=0.0, hi=2.0)
+        _check(self, "energy_audit", _flag)
 
 
 @dataclass(frozen=True)

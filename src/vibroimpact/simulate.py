@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -22,6 +23,19 @@ from .scene import Scene, with_value
 from .sticking import StickSystem, stick_system
 
 INITIAL_IMPACT_CAPACITY = 256
+GAUSS_LEGENDRE_MAX_NODES = 48
+
+
+@lru_cache(maxsize=1)
+def gauss_legendre_table(n_max=GAUSS_LEGENDRE_MAX_NODES):
+    """Row n-1: the n Gauss-Legendre nodes and weights on [0, 1] (zero padded)."""
+    x = np.zeros((n_max, n_max))
+    w = np.zeros((n_max, n_max))
+    for n in range(1, n_max + 1):
+        xg, wg = np.polynomial.legendre.leggauss(n)
+        x[n - 1, :n] = 0.5 * (xg + 1.0)
+        w[n - 1, :n] = 0.5 * wg
+    return x, w
 
 
 @dataclass(frozen=True)
@@ -117,6 +131,8 @@ class RunResult:
     deta: np.ndarray
     steps: int
     root_iterations: int
+    work_force: float            # energy audit (NaN when not computed)
+    energy_damped: float
     graze_iterations: int
     min_impact_velocity: float
     grazing_margin: float
@@ -128,8 +144,12 @@ class RunResult:
 
 
 def run(model: Model, scene: Scene, t_end: float, *, eta=None, deta=None, t_start=0.0,
-        t_record=0.0, sample_times=None, max_impacts=None) -> RunResult:
-    """Run the exact driver from (eta, deta) at t_start to t_end (full-mode state arrays)."""
+        t_record=0.0, sample_times=None, max_impacts=None, energy_audit=None) -> RunResult:
+    """Run the exact driver from (eta, deta) at t_start to t_end (full-mode state arrays).
+
+    ``energy_audit`` overrides ``solver.energy_audit`` (sweeps switch it off: they do not
+    report the energy balance and it costs extra evaluations).
+    """
     solver = scene.solver
     act = model.active
     n = act.size
@@ -146,6 +166,10 @@ def run(model: Model, scene: Scene, t_end: float, *, eta=None, deta=None, t_star
     min_v = math.inf
     margin = math.inf
     lost = 0.0
+    work = 0.0
+    damped = 0.0
+    audit = solver.energy_audit if energy_audit is None else bool(energy_audit)
+    gl_x, gl_w = gauss_legendre_table() if audit else (np.zeros((0, 0)),) * 2
     t = float(t_start)
     capacity = min(INITIAL_IMPACT_CAPACITY, max_impacts)
     while True:
@@ -159,8 +183,8 @@ def run(model: Model, scene: Scene, t_end: float, *, eta=None, deta=None, t_star
             model.collocation, model.unit_velocity, sk.touching, sk.basis, sk.eta_star,
             sk.vectors, sk.matrices, sk.l0, sk.beta, e, d, t, float(t_end), float(t_record),
             times[k0:], samples[k0:], buf, stick_buf, solver.penetration_tol, solver.time_rtol,
-            solver.chatter_velocity_tol, solver.grazing_window, max_impacts - totals["impacts"], solver.max_steps - totals["steps"],
-            counters)
+            solver.chatter_velocity_tol, solver.grazing_window, max_impacts - totals["impacts"],
+            solver.max_steps - totals["steps"], gl_x, gl_w, counters)
         c = dict(zip(COUNTER_NAMES, counters))
         chunks.append(buf[: int(c["recorded"])].copy())
         stick_chunks.append(stick_buf[: int(c["sticks"])].copy())
@@ -172,6 +196,8 @@ def run(model: Model, scene: Scene, t_end: float, *, eta=None, deta=None, t_star
         min_v = min(min_v, c["min_impact_velocity"])
         margin = min(margin, c["grazing_margin"])
         lost += c["energy_lost"]
+        work += c["work_force"]
+        damped += c["energy_damped"]
         t = c["t_reached"]
         if code != st.CAPACITY:
             break
@@ -187,6 +213,8 @@ def run(model: Model, scene: Scene, t_end: float, *, eta=None, deta=None, t_star
         deta=deta_full, steps=totals["steps"], root_iterations=totals["root_iterations"],
         graze_iterations=totals["graze_iterations"],
         min_impact_velocity=min_v, grazing_margin=margin, energy_lost=lost,
+        work_force=work if audit or not (model.forced or scene.beam.damping) else math.nan,
+        energy_damped=damped if audit or scene.beam.damping == 0.0 else math.nan,
     )
 
 

@@ -593,7 +593,7 @@ def simulate_point(scene: Scene, transient_periods: int, record_periods: int, ma
         eta, deta = _fit(state[0], n), _fit(state[1], n)
         model = _model_for_state(model, scene, eta, deta)
     res = run_model(model, scene, t_end, eta=eta, deta=deta, t_record=tr * period,
-                    sample_times=times)
+                    sample_times=times, energy_audit=False)
     act = model.active
     na = act.size
     k = res.samples.shape[0]
@@ -743,7 +743,7 @@ def _timing_scene(spec: SweepSpec, law: str, modes: int, method: str) -> Scene:
 
 def _stop_history(scene: Scene, times: np.ndarray):
     model = prepare(scene)
-    res = run_model(model, scene, scene.solver.t_end, sample_times=times)
+    res = run_model(model, scene, scene.solver.t_end, sample_times=times, energy_audit=False)
     na = model.active.size
     return res, res.samples[:, :na] @ model.phi_impact
 
@@ -781,7 +781,7 @@ def _timing_chunk(core: _Core, pieces) -> dict:
                     for r in range(spec.repeats):
                         t0 = time.perf_counter()
                         model = prepare(scene)
-                        run_model(model, scene, scene.solver.t_end)
+                        run_model(model, scene, scene.solver.t_end, energy_audit=False)
                         wall[c, r] = time.perf_counter() - t0
                     if res.status != st.OK:
                         messages[c] = st.MESSAGES.get(res.status, "")

@@ -30,7 +30,7 @@ from .stick import (stick_coordinates, stick_force, stick_force_bound, stick_mod
 COUNTER_NAMES = (
     "t_reached", "impacts", "recorded", "samples", "steps",
     "min_impact_velocity", "grazing_margin", "energy_lost", "root_iterations", "sticks",
-    "graze_iterations",
+    "graze_iterations", "work_force", "energy_damped",
 )
 N_COUNTERS = len(COUNTER_NAMES)
 IMPACT_FIELDS = ("impact_time", "velocity_before", "velocity_after",
@@ -110,6 +110,78 @@ def _refine_gap_root(lo, hi, g_lo, g_hi, t0, ph0, eta0, deta0, fm, phi_i, time_r
 
 
 @kernel
+def _quadrature_plan(bandwidth, length, n_max):
+    """(pieces, nodes per piece) for Gauss-Legendre on an integrand of the given bandwidth:
+    about 0.9 nodes per radian plus 10 keeps the error near 1e-16 (GL converges like
+    (e w L / 8n)^2n for e^{i w t})."""
+    need = 0.9 * bandwidth * length + 10.0
+    pieces = int(math.ceil(need / n_max))
+    nodes = min(n_max, int(math.ceil(need / pieces)))
+    return pieces, nodes
+
+
+@kernel
+def _flight_power(t0, ph0, eta0, deta0, fm, s_lo, s_hi, bandwidth, gl_x, gl_w, ec, dc):
+    """Work of the force and energy dissipated by damping over flight times t0 + [s_lo, s_hi]."""
+    b = fm[3]
+    decay = fm[1]
+    forcing_omega = fm[4]
+    forced = fm[5]
+    work = 0.0
+    damped = 0.0
+    if s_hi <= s_lo:
+        return work, damped
+    pieces, nodes = _quadrature_plan(bandwidth, s_hi - s_lo, gl_x.shape[0])
+    width = (s_hi - s_lo) / pieces
+    for p in range(pieces):
+        for q in range(nodes):
+            s = s_lo + width * (p + gl_x[nodes - 1, q])
+            w = width * gl_w[nodes - 1, q]
+            flight_state(s, ph0, eta0, deta0, fm, ec, dc)
+            pw = 0.0
+            pd = 0.0
+            for j in range(dc.shape[0]):
+                pw += b[j] * dc[j]
+                pd += 2.0 * decay[j] * dc[j] * dc[j]
+            if forced:
+                work += w * pw * math.sin(forcing_omega * (t0 + s))
+            damped += w * pd
+    return work, damped
+
+
+@kernel
+def _held_power(t_lo, t_hi, t0, ph0, eta0, deta0, fm, t_s, z0, sm, touching, eta_star, basis,
+                bandwidth, gl_x, gl_w, zt, ec, dc):
+    """Work of the force and damping dissipation while held, over [t_lo, t_hi] (the contact
+    force does no work: the beam does not move at x_i)."""
+    b = fm[3]
+    decay = fm[1]
+    forcing_omega = fm[4]
+    forced = fm[5]
+    work = 0.0
+    damped = 0.0
+    if t_hi <= t_lo:
+        return work, damped
+    pieces, nodes = _quadrature_plan(bandwidth, t_hi - t_lo, gl_x.shape[0])
+    width = (t_hi - t_lo) / pieces
+    for p in range(pieces):
+        for q in range(nodes):
+            t = t_lo + width * (p + gl_x[nodes - 1, q])
+            w = width * gl_w[nodes - 1, q]
+            _held_state(t, t0, ph0, eta0, deta0, fm, t_s, z0, sm, forced, touching, eta_star,
+                        basis, zt, ec, dc)
+            pw = 0.0
+            pd = 0.0
+            for j in range(dc.shape[0]):
+                pw += b[j] * dc[j]
+                pd += 2.0 * decay[j] * dc[j] * dc[j]
+            if forced:
+                work += w * pw * math.sin(forcing_omega * t)
+            damped += w * pd
+    return work, damped
+
+
+@kernel
 def _accumulation_point(t, t1, t2, restitution):
     """Where impacts ... < t2 < t1 <= t accumulate; t if they do not look like they do.
 
@@ -153,7 +225,7 @@ def run_exact(omega, decay, omega_d, phi_i, b, forcing_omega, forced,
               eta, deta, t_start, t_end, t_record,
               sample_times, samples, impacts, sticks,
               penetration_tol, time_rtol, chatter_velocity_tol, grazing_window,
-              max_impacts, max_steps, counters):
+              max_impacts, max_steps, gl_x, gl_w, counters):
     """Simulate from (eta, deta) at t_start up to t_end or a stopping status.
 
     On return ``eta``/``deta`` hold the state at ``counters[0]`` (the time reached),
@@ -161,6 +233,9 @@ def run_exact(omega, decay, omega_d, phi_i, b, forcing_omega, forced,
     ``sticks[:counters[9]]`` the sticking intervals (STICK_FIELDS; an interval still open at
     the end has stick_end = t_reached and a positive release force) and
     ``samples[:counters[3]]`` the modal state (eta, eta') at ``sample_times``.
+    With a Gauss-Legendre table (gl_x, gl_w: row n-1 holds n nodes on [0, 1]) it also
+    integrates the work of the force and the damping dissipation (the energy audit); pass
+    0 x 0 tables to skip it.
     """
     n = omega.shape[0]
     cap = impacts.shape[0]
@@ -216,6 +291,13 @@ def run_exact(omega, decay, omega_d, phi_i, b, forcing_omega, forced,
     min_v = math.inf
     margin = math.inf
     lost = 0.0
+    audit = gl_x.shape[0] > 0 and (forced or decay.max() > 0.0)
+    bandwidth = omega.max() + (forcing_omega if forced else 0.0)
+    if decay.max() > 0.0:
+        bandwidth = max(bandwidth, 2.0 * omega.max())
+    work_force = 0.0
+    damped = 0.0
+    t_done = t_start           # the audit has integrated the power up to here
     status = st.OK
     k = _emit_samples(0, t_a, sample_times, samples, t0, ph0, eta0, deta0, fm)
 
@@ -273,6 +355,13 @@ def run_exact(omega, decay, omega_d, phi_i, b, forcing_omega, forced,
             # release at t_hit (or the end of the run while still held)
             _held_state(t_hit, t0, ph0, eta0, deta0, fm, t_s, z0, sm, forced, touching,
                         stick_eta_star, stick_basis, zb, ea, da)
+            if audit:
+                pw, pd = _held_power(t_done, t_hit, t0, ph0, eta0, deta0, fm, t_s, z0, sm,
+                                     touching, stick_eta_star, stick_basis, bandwidth, gl_x,
+                                     gl_w, zt, ec, dc)
+                work_force += pw
+                damped += pd
+                t_done = t_hit
             sticks[n_stick, 0] = stick_reported
             sticks[n_stick, 1] = t_hit
             sticks[n_stick, 2] = lam_start
@@ -372,6 +461,12 @@ def run_exact(omega, decay, omega_d, phi_i, b, forcing_omega, forced,
             t_imp1 = t_star
             lost += e_minus - e_plus
             min_v = min(min_v, v_minus)
+            if audit:
+                pw, pd = _flight_power(t0, ph0, eta0, deta0, fm, t_done - t0, t_star - t0,
+                                       bandwidth, gl_x, gl_w, ec, dc)
+                work_force += pw
+                damped += pd
+                t_done = t_star
             t0 = t_star
             ph0 = forcing_phase(forcing_omega, t0)
             t_a = t_star
@@ -402,6 +497,12 @@ def run_exact(omega, decay, omega_d, phi_i, b, forcing_omega, forced,
         if n_stick >= stick_cap:
             status = st.CAPACITY
             break
+        if audit:
+            pw, pd = _flight_power(t0, ph0, eta0, deta0, fm, t_done - t0, t_star - t0,
+                                   bandwidth, gl_x, gl_w, ec, dc)
+            work_force += pw
+            damped += pd
+            t_done = t_star
         lost += _project_to_stop(ea, da, phi_i, unit_u, omega)
         t0 = t_star
         ph0 = forcing_phase(forcing_omega, t0)
@@ -428,6 +529,15 @@ def run_exact(omega, decay, omega_d, phi_i, b, forcing_omega, forced,
         # stopped early while held: report the held state
         _held_state(t_a, t0, ph0, eta0, deta0, fm, t_s, z0, sm, forced, touching,
                     stick_eta_star, stick_basis, zb, ea, da)
+    if audit and t_a > t_done:
+        if holding:
+            pw, pd = _held_power(t_done, t_a, t0, ph0, eta0, deta0, fm, t_s, z0, sm, touching,
+                                 stick_eta_star, stick_basis, bandwidth, gl_x, gl_w, zt, ec, dc)
+        else:
+            pw, pd = _flight_power(t0, ph0, eta0, deta0, fm, t_done - t0, t_a - t0, bandwidth,
+                                   gl_x, gl_w, ec, dc)
+        work_force += pw
+        damped += pd
     for j in range(n):
         eta[j] = ea[j]
         deta[j] = da[j]
@@ -442,6 +552,8 @@ def run_exact(omega, decay, omega_d, phi_i, b, forcing_omega, forced,
     counters[8] = root_iters
     counters[9] = n_stick
     counters[10] = graze_iters
+    counters[11] = work_force
+    counters[12] = damped
     return status
 
 
