@@ -1049,6 +1049,15 @@ def _start_state(done: dict, chunk: Chunk, piece) -> tuple | None:
     return (r["carry_eta"][-1].copy(), r["carry_deta"][-1].copy())
 
 
+def _warm_kernels(spec: SweepSpec) -> None:
+    """Compile (or load) the kernels once in the parent before workers start: a first run on
+    a fresh machine then compiles once and the workers load numba's on-disk cache, instead
+    of every worker compiling the same code at the same time."""
+    scene = point_scene(spec, 0)
+    run_model(prepare(scene), scene, 1e-3 * 2.0 * math.pi / scene.forcing.omega
+              if scene.forcing.omega > 0 else 1e-3, sample_times=np.zeros(1), energy_audit=False)
+
+
 def run_sweep(spec: SweepSpec, *, jobs: int = 1, checkpoint_dir: str | None = None,
               resume: bool = False, scheduler: str | None = None, dask_local: int | None = None,
               progress: bool = False):
@@ -1072,6 +1081,8 @@ def run_sweep(spec: SweepSpec, *, jobs: int = 1, checkpoint_dir: str | None = No
         store = _Checkpoints(os.fspath(checkpoint_dir), spec, len(chunks))
         store.check(resume)
     core = _Core(dataclasses.replace(spec, text=""), spec.n_modes_max)
+    if spec.kind != "timing" and (jobs > 1 or scheduler is not None or dask_local is not None):
+        _warm_kernels(spec)
     from tqdm import tqdm
 
     with _Backend(jobs, scheduler, dask_local) as backend:
