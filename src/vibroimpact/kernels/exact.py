@@ -121,39 +121,10 @@ def _quadrature_plan(bandwidth, length, n_max):
 
 
 @kernel
-def _flight_power(t0, ph0, eta0, deta0, fm, s_lo, s_hi, bandwidth, gl_x, gl_w, ec, dc):
-    """Work of the force and energy dissipated by damping over flight times t0 + [s_lo, s_hi]."""
-    b = fm[3]
-    decay = fm[1]
-    forcing_omega = fm[4]
-    forced = fm[5]
-    work = 0.0
-    damped = 0.0
-    if s_hi <= s_lo:
-        return work, damped
-    pieces, nodes = _quadrature_plan(bandwidth, s_hi - s_lo, gl_x.shape[0])
-    width = (s_hi - s_lo) / pieces
-    for p in range(pieces):
-        for q in range(nodes):
-            s = s_lo + width * (p + gl_x[nodes - 1, q])
-            w = width * gl_w[nodes - 1, q]
-            flight_state(s, ph0, eta0, deta0, fm, ec, dc)
-            pw = 0.0
-            pd = 0.0
-            for j in range(dc.shape[0]):
-                pw += b[j] * dc[j]
-                pd += 2.0 * decay[j] * dc[j] * dc[j]
-            if forced:
-                work += w * pw * math.sin(forcing_omega * (t0 + s))
-            damped += w * pd
-    return work, damped
-
-
-@kernel
-def _held_power(t_lo, t_hi, t0, ph0, eta0, deta0, fm, t_s, z0, sm, touching, eta_star, basis,
-                bandwidth, gl_x, gl_w, zt, ec, dc):
-    """Work of the force and damping dissipation while held, over [t_lo, t_hi] (the contact
-    force does no work: the beam does not move at x_i)."""
+def _segment_power(t_lo, t_hi, holding, t0, ph0, eta0, deta0, fm, t_s, z0, sm, touching,
+                   eta_star, basis, bandwidth, gl_x, gl_w, zt, ec, dc):
+    """Work of the force and energy dissipated by damping over [t_lo, t_hi], in flight (from
+    the flight base) or held (the contact force does no work: the beam is still at x_i)."""
     b = fm[3]
     decay = fm[1]
     forcing_omega = fm[4]
@@ -168,8 +139,11 @@ def _held_power(t_lo, t_hi, t0, ph0, eta0, deta0, fm, t_s, z0, sm, touching, eta
         for q in range(nodes):
             t = t_lo + width * (p + gl_x[nodes - 1, q])
             w = width * gl_w[nodes - 1, q]
-            _held_state(t, t0, ph0, eta0, deta0, fm, t_s, z0, sm, forced, touching, eta_star,
-                        basis, zt, ec, dc)
+            if holding:
+                _held_state(t, t0, ph0, eta0, deta0, fm, t_s, z0, sm, forced, touching,
+                            eta_star, basis, zt, ec, dc)
+            else:
+                flight_state(t - t0, ph0, eta0, deta0, fm, ec, dc)
             pw = 0.0
             pd = 0.0
             for j in range(dc.shape[0]):
@@ -356,9 +330,9 @@ def run_exact(omega, decay, omega_d, phi_i, b, forcing_omega, forced,
             _held_state(t_hit, t0, ph0, eta0, deta0, fm, t_s, z0, sm, forced, touching,
                         stick_eta_star, stick_basis, zb, ea, da)
             if audit:
-                pw, pd = _held_power(t_done, t_hit, t0, ph0, eta0, deta0, fm, t_s, z0, sm,
-                                     touching, stick_eta_star, stick_basis, bandwidth, gl_x,
-                                     gl_w, zt, ec, dc)
+                pw, pd = _segment_power(t_done, t_hit, True, t0, ph0, eta0, deta0, fm, t_s, z0,
+                                        sm, touching, stick_eta_star, stick_basis, bandwidth,
+                                        gl_x, gl_w, zt, ec, dc)
                 work_force += pw
                 damped += pd
                 t_done = t_hit
@@ -462,8 +436,9 @@ def run_exact(omega, decay, omega_d, phi_i, b, forcing_omega, forced,
             lost += e_minus - e_plus
             min_v = min(min_v, v_minus)
             if audit:
-                pw, pd = _flight_power(t0, ph0, eta0, deta0, fm, t_done - t0, t_star - t0,
-                                       bandwidth, gl_x, gl_w, ec, dc)
+                pw, pd = _segment_power(t_done, t_star, False, t0, ph0, eta0, deta0, fm, t_s,
+                                        z0, sm, touching, stick_eta_star, stick_basis,
+                                        bandwidth, gl_x, gl_w, zt, ec, dc)
                 work_force += pw
                 damped += pd
                 t_done = t_star
@@ -498,8 +473,9 @@ def run_exact(omega, decay, omega_d, phi_i, b, forcing_omega, forced,
             status = st.CAPACITY
             break
         if audit:
-            pw, pd = _flight_power(t0, ph0, eta0, deta0, fm, t_done - t0, t_star - t0,
-                                   bandwidth, gl_x, gl_w, ec, dc)
+            pw, pd = _segment_power(t_done, t_star, False, t0, ph0, eta0, deta0, fm, t_s, z0,
+                                    sm, touching, stick_eta_star, stick_basis, bandwidth, gl_x,
+                                    gl_w, zt, ec, dc)
             work_force += pw
             damped += pd
             t_done = t_star
@@ -530,12 +506,9 @@ def run_exact(omega, decay, omega_d, phi_i, b, forcing_omega, forced,
         _held_state(t_a, t0, ph0, eta0, deta0, fm, t_s, z0, sm, forced, touching,
                     stick_eta_star, stick_basis, zb, ea, da)
     if audit and t_a > t_done:
-        if holding:
-            pw, pd = _held_power(t_done, t_a, t0, ph0, eta0, deta0, fm, t_s, z0, sm, touching,
-                                 stick_eta_star, stick_basis, bandwidth, gl_x, gl_w, zt, ec, dc)
-        else:
-            pw, pd = _flight_power(t0, ph0, eta0, deta0, fm, t_done - t0, t_a - t0, bandwidth,
-                                   gl_x, gl_w, ec, dc)
+        pw, pd = _segment_power(t_done, t_a, holding, t0, ph0, eta0, deta0, fm, t_s, z0, sm,
+                                touching, stick_eta_star, stick_basis, bandwidth, gl_x, gl_w, zt,
+                                ec, dc)
         work_force += pw
         damped += pd
     for j in range(n):
