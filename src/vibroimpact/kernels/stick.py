@@ -92,13 +92,19 @@ def stick_force(t, z, sm, l0, beta, forcing_omega):
 
 @kernel
 def stick_force_bound(z, sm, beta, forcing_omega, horizon):
-    """M >= |lam''| over [t, t + horizon]: |z_k| grows at most by (|g0_k| + |g1_k|) H."""
+    """M >= |lam''| over [t, t + horizon].
+
+    z'' = d^2 (z + g0/d) + d g1 sin + g1 Omega cos, and y = z + g0/d (the offset from the
+    held static equilibrium) obeys y' = d y + g1 sin(Omega t), so |y_k| grows at most by
+    |g1_k| H (Re d <= 0).  Measuring from the equilibrium keeps the static load -- which does
+    not oscillate -- out of the bound.
+    """
     d, g0, g1, c, v, vinv, consts = sm
     m = abs(beta) * forcing_omega * forcing_omega
     for k in range(d.shape[0]):
         ad = abs(d[k])
-        push = abs(g0[k]) + abs(g1[k])
-        m += abs(c[k]) * (ad * ad * (abs(z[k]) + push * horizon) + ad * push
+        offset = abs(z[k] + g0[k] * consts[0, k])     # consts[0] = 1/d
+        m += abs(c[k]) * (ad * ad * (offset + abs(g1[k]) * horizon) + ad * abs(g1[k])
                           + abs(g1[k]) * forcing_omega)
     return m
 
