@@ -20,7 +20,7 @@ import time
 import numpy as np
 
 from vibroimpact.scene import scene_from_dict
-from vibroimpact.simulate import prepare, run
+from vibroimpact.engine import prepare, run
 
 W1 = math.pi**2
 

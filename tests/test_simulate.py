@@ -8,7 +8,7 @@ import xarray as xr
 from scipy.optimize import minimize_scalar
 
 import vibroimpact as vi
-from vibroimpact.simulate import INITIAL_IMPACT_CAPACITY, prepare, run
+from vibroimpact.engine import INITIAL_IMPACT_CAPACITY, prepare, run
 from vibroimpact.scene import scene_from_dict, with_value
 
 W1 = math.pi**2

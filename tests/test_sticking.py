@@ -9,7 +9,7 @@ import pytest
 
 import vibroimpact as vi
 from vibroimpact.scene import scene_from_dict, with_value
-from vibroimpact.simulate import prepare, run
+from vibroimpact.engine import prepare, run
 
 import naive
 

@@ -125,7 +125,7 @@ def test_small_sweep_has_the_contract_layout(small_ds, small_spec):
 
 def test_strobe_w_is_the_stop_displacement_at_phase_zero(small_spec, small_ds):
     """Recompute one point by hand: run the scene, sample w(x_i) at k 2 pi / omega."""
-    from vibroimpact.simulate import prepare, run
+    from vibroimpact.engine import prepare, run
 
     scene = sw.point_scene(small_spec, 2)
     model = prepare(scene)

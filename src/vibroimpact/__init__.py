@@ -4,6 +4,6 @@ with certified event location, and swept over parameters into xarray/netCDF data
 __version__ = "0.1.0"
 
 from .scene import Scene, load_scene  # noqa: E402
-from .simulate import simulate  # noqa: E402
+from .engine import simulate  # noqa: E402
 
 __all__ = ["Scene", "load_scene", "simulate", "__version__"]

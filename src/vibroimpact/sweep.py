@@ -97,8 +97,8 @@ from . import __version__
 from . import scene as _sc
 from .kernels import status as st
 from .scene import Scene, scene_from_dict, scene_to_toml, with_value
-from .simulate import prepare
-from .simulate import run as run_model
+from .engine import prepare
+from .engine import run as run_model
 
 try:
     import tomllib

@@ -1,4 +1,4 @@
-"""Scene -> arrays -> kernel -> xarray.Dataset.
+"""The engine: scene -> arrays -> kernel -> xarray.Dataset (the `simulate` layer of DESIGN.md).
 
 ``prepare`` turns a validated Scene into the contiguous float64 arrays the kernels take (once
 per scene); ``run`` calls the compiled driver, growing the impact buffer and resuming when it
