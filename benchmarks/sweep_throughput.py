@@ -148,7 +148,8 @@ def kernel_only(spec):
         period = 2 * math.pi / omega
         times = sw.strobe_times(omega, spec.transient_periods, spec.record_periods)
         run(model, scene, (spec.transient_periods + spec.record_periods) * period,
-            t_record=spec.transient_periods * period, sample_times=times)
+            t_record=spec.transient_periods * period, sample_times=times,
+            energy_audit=False)                       # as the sweep runs its points
     return time.perf_counter() - t0
 
 
