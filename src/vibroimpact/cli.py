@@ -16,6 +16,7 @@ EXIT_USAGE = 2
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message):
+        message = " ".join(message.splitlines())     # an argument may hold a line break
         self.exit(EXIT_USAGE, f"vibroimpact: error: {message} (see 'vibroimpact --help')\n")
 
 
@@ -152,8 +153,25 @@ def _sweep(args):
     return 0
 
 
+def _open_dataset(path):
+    """Open and load a netCDF file; anything the netCDF/HDF5 layer raises is a user error.
+
+    A damaged file fails as OSError, ValueError, RuntimeError or even AttributeError
+    ("NetCDF: Can't open HDF5 attribute") depending on where the damage is.
+    """
+    import xarray as xr
+
+    try:
+        ds = xr.open_dataset(path)
+        with ds:
+            return ds.load()
+    except Exception as err:  # noqa: BLE001 - only reading the file is inside
+        raise ValueError(f"{path}: cannot open as netCDF ({type(err).__name__}: "
+                         f"{_one_line(err)})") from None
+
+
 def _plot(args):
-    from .plot import plot_file
+    from .plot import plot_dataset
 
     if not os.path.exists(args.dataset):
         raise ValueError(f"{args.dataset}: dataset file not found")
@@ -162,10 +180,15 @@ def _plot(args):
     if ext not in (".png", ".pdf", ".svg", ".jpg", ".jpeg"):
         raise ValueError(f"-o {args.output}: unknown figure format {ext or '(none)'!r} "
                          "(use .png, .pdf, .svg or .jpg)")
-    plot_file(args.dataset, args.output)
+    plot_dataset(_open_dataset(args.dataset), args.output)
     if not args.quiet:
         print(f"wrote {args.output}")
     return 0
+
+
+def _one_line(exc):
+    """A user error's message on one line (some library messages, e.g. xarray's, span several)."""
+    return " ".join(part.strip() for part in str(exc).splitlines() if part.strip())
 
 
 def main(argv=None):
@@ -180,11 +203,8 @@ def main(argv=None):
         return EXIT_USAGE
     try:
         return {"simulate": _simulate, "sweep": _sweep, "plot": _plot}[args.command](args)
-    except ValueError as exc:
-        print(f"vibroimpact: error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
-    except OSError as exc:
-        print(f"vibroimpact: error: {exc}", file=sys.stderr)
+    except (ValueError, OSError) as exc:
+        print(f"vibroimpact: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_USAGE
 
 

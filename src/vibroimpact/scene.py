@@ -28,6 +28,8 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from .modal import NODE_TOL
+
 try:
     import tomllib
 except ImportError:  # pragma: no cover - Python < 3.11
@@ -72,23 +74,38 @@ MAX_MODES = 10_000
 """Upper bound on beam.modes: impact maps and propagators cost O(modes^2) memory and time."""
 MAX_SAMPLES = 10_000_000
 """Upper bound on solver.t_end / output.sample_dt: every sample stores the full modal state."""
+MAX_SAMPLE_VALUES = 200_000_000
+"""Upper bound on samples x 2 x beam.modes: the sampled history's floats (1.6 GB)."""
 POINT_SEPARATION = 1e-12
 """Collocation points closer than this (to each other or to obstacle.x) count as equal."""
 MAX_CONDITION = 1e12
 """Largest acceptable condition number of the collocation matrix."""
 PENETRATION_SLACK = 1e-12
 """Initial w(x_i, 0) may exceed the stop by this much (round-off in the initial shape)."""
+MAX_COUNT = 10**15
+"""Upper bound on solver.max_impacts and solver.max_steps: the kernels count in int64/float64."""
 
 
 # --------------------------------------------------------------------------- helpers
 
 
 def _show(value: Any, limit: int = 8) -> str:
-    """Render a value for an error message: plain floats/ints, lists capped at ``limit``."""
+    """Render a value for an error message: plain floats/ints, lists capped at ``limit``.
+
+    Integers of more than 30 digits are abbreviated (``99999...99 (400 digits)``).
+    """
     if isinstance(value, bool | np.bool_):
         return repr(bool(value))
     if isinstance(value, numbers.Integral):
-        return repr(int(value))
+        n = int(value)
+        if abs(n) < 10**30:
+            return repr(n)
+        sign = "-" if n < 0 else ""
+        try:
+            digits = str(abs(n))
+        except ValueError:  # beyond sys.get_int_max_str_digits()
+            return f"{sign}<integer of about {int(n.bit_length() * 0.30103) + 1} digits>"
+        return f"{sign}{digits[:5]}...{digits[-2:]} ({len(digits)} digits)"
     if isinstance(value, numbers.Real):
         return repr(float(value))
     if isinstance(value, list | tuple | np.ndarray):
@@ -97,6 +114,17 @@ def _show(value: Any, limit: int = 8) -> str:
             items.append(f"... ({len(value)} values)")
         return "[" + ", ".join(items) + "]"
     return repr(value)
+
+
+def _name(key: Any) -> str:
+    """A table, key or path name for a message: as written if plain, else quoted.
+
+    Names with line breaks, control characters or surrounding blanks are shown by ``repr``,
+    so a message stays on one line and shows exactly what the file says.
+    """
+    if isinstance(key, str) and key and key.isprintable() and key == key.strip():
+        return key
+    return repr(key)
 
 
 def _fail(field_name: str, value: Any, rule: str) -> ValueError:
@@ -145,7 +173,10 @@ def _number(
         raise _fail(field_name, value, rule + " (booleans are not numbers)")
     if not isinstance(value, numbers.Real):
         raise _fail(field_name, value, rule)
-    x = float(value)
+    try:
+        x = float(value)
+    except OverflowError:  # an integer beyond the float range
+        raise _fail(field_name, value, rule) from None
     if not math.isfinite(x):
         raise _fail(field_name, value, rule)
     if lo is not None and (x < lo or (lo_open and x == lo)):
@@ -270,6 +301,10 @@ class Obstacle:
 
     def __post_init__(self) -> None:
         _check(self, "x", _number, lo=0.0, hi=1.0, lo_open=True, hi_open=True)
+        if min(self.x, 1.0 - self.x) < NODE_TOL:
+            raise _fail("obstacle.x", self.x,
+                        f"must be at least {_fmt(NODE_TOL)} from the supports 0 and 1 (closer, "
+                        "every mode shape vanishes there and the stop can never be reached)")
         _check(self, "law", _choice, allowed=LAWS, implemented=IMPLEMENTED_LAWS)
         _check(self, "restitution", _number, lo=0.0, hi=1.0)
         _check(self, "stiffness", _number, lo=0.0, lo_open=True)
@@ -360,8 +395,8 @@ class Solver:
     def __post_init__(self) -> None:
         _check(self, "method", _choice, allowed=METHODS, implemented=IMPLEMENTED_METHODS)
         _check(self, "t_end", _number, lo=0.0, lo_open=True)
-        _check(self, "max_impacts", _integer, lo=1)
-        _check(self, "max_steps", _integer, lo=1)
+        _check(self, "max_impacts", _integer, lo=1, hi=MAX_COUNT)
+        _check(self, "max_steps", _integer, lo=1, hi=MAX_COUNT)
         _check(self, "penetration_tol", _number, lo=0.0, hi=1e-3, lo_open=True, hi_open=True)
         _check(self, "time_rtol", _number, lo=1e-16, hi=1e-3)
         _check(self, "chatter_velocity_tol", _number, lo=0.0, hi=1.0, lo_open=True, hi_open=True)
@@ -434,15 +469,28 @@ class Scene:
     def _check_sample_count(self) -> None:
         """A sampled time history must fit in memory."""
         dt = self.output.sample_dt
-        if dt is not None and self.solver.t_end / dt > MAX_SAMPLES:
+        if dt is None:
+            return
+        samples = self.solver.t_end / dt
+        if samples > MAX_SAMPLES:
             raise _fail("output.sample_dt", dt,
-                        f"solver.t_end / output.sample_dt = {self.solver.t_end / dt:.3g} samples "
+                        f"solver.t_end / output.sample_dt = {samples:.3g} samples "
                         f"exceeds {MAX_SAMPLES} (memory: each sample stores the modal state); "
                         "use a larger sample_dt or a shorter t_end")
+        values = samples * 2 * self.beam.modes
+        if values > MAX_SAMPLE_VALUES:
+            raise _fail("output.sample_dt", dt,
+                        f"solver.t_end / output.sample_dt = {samples:.3g} samples x "
+                        f"2 beam.modes = {values:.3g} stored values exceeds {MAX_SAMPLE_VALUES:.3g} "
+                        "(memory); use a larger sample_dt, a shorter t_end or fewer modes")
 
     def _check_penetration(self) -> None:
         """The beam may touch but not penetrate the stop at t = 0."""
         w, source = _initial_stop_displacement(self)
+        if not math.isfinite(w):
+            raise ValueError(
+                f"{source}: w(x_i={_show(self.obstacle.x)}, 0) = {w!r} is not finite "
+                "(the initial displacement overflows; use smaller values)")
         if w > 1.0 + PENETRATION_SLACK:
             raise ValueError(
                 f"{source}: w(x_i={_show(self.obstacle.x)}, 0) = {w:.15g} penetrates the stop "
@@ -461,13 +509,14 @@ def _initial_stop_displacement(scene: Scene) -> tuple[float, str]:
     """Return ``w(x_i, 0)`` and the name of the initial field it came from."""
     x = scene.obstacle.x
     init = scene.initial
-    if init.modal_displacement is not None:
-        eta = np.asarray(init.modal_displacement, float)
-        w = float(_mode_shapes(x, len(eta))[0] @ eta) if eta.size else 0.0
-        return w, "initial.modal_displacement"
-    a = np.asarray(init.displacement, float)
-    k = np.arange(1, a.size + 1)
-    return float(np.sin(k * np.pi * x) @ a), "initial.displacement"
+    with np.errstate(over="ignore", invalid="ignore"):  # huge values: inf/nan, reported by the caller
+        if init.modal_displacement is not None:
+            eta = np.asarray(init.modal_displacement, float)
+            w = float(_mode_shapes(x, len(eta))[0] @ eta) if eta.size else 0.0
+            return w, "initial.modal_displacement"
+        a = np.asarray(init.displacement, float)
+        k = np.arange(1, a.size + 1)
+        return float(np.sin(k * np.pi * x) @ a), "initial.displacement"
 
 
 def initial_penetration(scene: Scene) -> float:
@@ -491,7 +540,7 @@ def _build(data: Any) -> Scene:
     tables = {}
     for name, content in data.items():
         if name not in _TABLE_CLASSES:
-            raise ValueError(f"{name}: unknown table{_suggest(name, TABLES)} "
+            raise ValueError(f"{_name(name)}: unknown table{_suggest(name, TABLES)} "
                              f"(allowed: {', '.join(TABLES)})")
         cls = _TABLE_CLASSES[name]
         keys = _keys(cls)
@@ -499,7 +548,7 @@ def _build(data: Any) -> Scene:
             raise _fail(name, content, f"must be a table ([{name}] with keys {', '.join(keys)})")
         for key in content:
             if key not in keys:
-                raise ValueError(f"{name}.{key}: unknown key{_suggest(key, keys)} "
+                raise ValueError(f"{name}.{_name(key)}: unknown key{_suggest(key, keys)} "
                                  f"(allowed: {', '.join(keys)})")
         tables[name] = cls(**content)
     return Scene(**tables)
@@ -518,19 +567,36 @@ def scene_from_dict(data: Mapping[str, Any], source: str | None = None) -> Scene
         raise ValueError(f"{source}: {err}") from None
 
 
-def load_scene(path: str | os.PathLike[str]) -> Scene:
-    """Read a TOML scene file; any problem is a ``ValueError`` starting with the file name."""
+def _read_toml(path: str | os.PathLike[str], what: str = "scene") -> tuple[str, dict[str, Any]]:
+    """Read a TOML file: ``(text, data)``; any problem is a one-line ``ValueError``
+    starting with the file name (``what`` names the kind of file in "not found").
+    """
     name = os.fspath(path)
     try:
         with open(path, "rb") as fh:
-            data = tomllib.load(fh)
+            raw = fh.read()
     except FileNotFoundError:
-        raise ValueError(f"{name}: scene file not found") from None
-    except tomllib.TOMLDecodeError as err:
-        raise ValueError(f"{name}: invalid TOML: {err}") from None
+        raise ValueError(f"{name}: {what} file not found") from None
     except OSError as err:
-        raise ValueError(f"{name}: cannot read scene file ({err.strerror or err})") from None
-    return scene_from_dict(data, source=name)
+        raise ValueError(f"{name}: cannot read {what} file ({err.strerror or err})") from None
+    except ValueError as err:  # a path with a NUL character
+        raise ValueError(f"{_name(name)}: cannot read {what} file ({err})") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise ValueError(f"{name}: not a UTF-8 text file (byte {err.start})") from None
+    try:
+        return text, tomllib.loads(text)
+    except ValueError as err:  # TOMLDecodeError, or an integer too long to convert
+        raise ValueError(f"{name}: invalid TOML: {err}") from None
+    except RecursionError:
+        raise ValueError(f"{name}: invalid TOML: arrays or tables nested too deeply") from None
+
+
+def load_scene(path: str | os.PathLike[str]) -> Scene:
+    """Read a TOML scene file; any problem is a ``ValueError`` starting with the file name."""
+    _, data = _read_toml(path, "scene")
+    return scene_from_dict(data, source=os.fspath(path))
 
 
 def _plain(value: Any) -> Any:
@@ -621,7 +687,7 @@ def with_value(scene: Scene, path: str, value: Any) -> Scene:
         same_key = [p for p in paths if p.endswith("." + last)]
         hint = (f"; did you mean {' or '.join(map(repr, same_key))}?" if same_key
                 else _suggest(str(path), paths))
-        raise ValueError(f"{path}: unknown parameter path{hint} (valid: {', '.join(paths)})")
+        raise ValueError(f"{_name(path)}: unknown parameter path{hint} (valid: {', '.join(paths)})")
     name, key = path.split(".")
     table = dataclasses.replace(getattr(scene, name), **{key: value})
     return dataclasses.replace(scene, **{name: table})

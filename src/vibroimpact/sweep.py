@@ -100,11 +100,6 @@ from .scene import Scene, scene_from_dict, scene_to_toml, with_value
 from .engine import prepare
 from .engine import run as run_model
 
-try:
-    import tomllib
-except ImportError:  # pragma: no cover - Python < 3.11
-    import tomli as tomllib
-
 __all__ = [
     "KINDS",
     "CONTINUATIONS",
@@ -213,7 +208,7 @@ def _fail(field_name, value, rule):
 def _keys_ok(table: Mapping, allowed: tuple[str, ...], where: str) -> None:
     for key in table:
         if key not in allowed:
-            raise ValueError(f"{where}.{key}: unknown key{_sc._suggest(key, allowed)} "
+            raise ValueError(f"{where}.{_sc._name(key)}: unknown key{_sc._suggest(key, allowed)} "
                              f"(allowed: {', '.join(allowed)})")
 
 
@@ -249,6 +244,11 @@ def _axis(table: Mapping, where: str) -> tuple[str, tuple]:
                 raise _fail(f"{where}.values[{i}]", v, "must be a number or a string")
         if len(values) > MAX_POINTS:
             raise _fail(f"{where}.values", values, f"at most {MAX_POINTS} values")
+        if _field_type(path) in (float, type(None)):   # cleaned as the scene does: 4 -> 4.0
+            values = list(values)
+            for i, v in enumerate(values):
+                if isinstance(v, int):
+                    values[i] = _sc._number(f"{where}.values[{i}]", v)
         if len(set(values)) != len(values):
             raise _fail(f"{where}.values", values, "values must be distinct (they are coordinates)")
         return path, tuple(values)
@@ -261,6 +261,9 @@ def _axis(table: Mapping, where: str) -> tuple[str, tuple]:
     num = _sc._integer(f"{where}.num", table["num"], lo=1, hi=MAX_POINTS)
     if num > 1 and start == stop:
         raise _fail(f"{where}.stop", stop, f"must differ from {where}.start when num > 1")
+    if not math.isfinite(stop - start):
+        raise _fail(f"{where}.stop", stop, f"stop - start overflows (start = {_sc._show(start)}); "
+                    "choose a smaller range")
     grid = np.linspace(start, stop, num)
     if _field_type(path) is int:
         if not np.all(grid == np.round(grid)):
@@ -332,13 +335,19 @@ def sweep_from_dict(data: Mapping[str, Any], *, text: str = "", source: str = "<
             raise _fail("sweep.grid.parameter", path2, "must differ from sweep.parameter")
         paths.append(path2)
         valuess.append(values2)
+    if len(valuess) > 1 and len(valuess[0]) * len(valuess[1]) > MAX_POINTS:
+        given = "values" if "values" in table["grid"] else "num"
+        raise _fail(f"sweep.grid.{given}", len(valuess[1]) if given == "num" else valuess[1],
+                    f"the grid has {len(valuess[0])} x {len(valuess[1])} = "
+                    f"{len(valuess[0]) * len(valuess[1])} points, more than {MAX_POINTS}")
     names = _axis_names(paths)
     axes = tuple(Axis(p, n, v) for p, n, v in zip(paths, names, valuess))
     cont = _sc._choice("sweep.continuation", table.get("continuation", "none"), CONTINUATIONS)
     tr = _sc._integer("sweep.transient_periods", table.get("transient_periods", 200), lo=0,
                       hi=MAX_RECORD * 100)
     rec = _sc._integer("sweep.record_periods", table.get("record_periods", 50), lo=1, hi=MAX_RECORD)
-    maxp = _sc._integer("sweep.max_period", table.get("max_period", 32), lo=1)
+    maxp = _sc._integer("sweep.max_period", table.get("max_period", 32), lo=1, hi=MAX_RECORD,
+                        why="orbits longer than record_periods // 2 cannot be detected")
     tol = _sc._number("sweep.tolerance", table.get("tolerance", 1e-6), lo=0.0, hi=1.0, lo_open=True)
     chunks = table.get("chunks")
     if chunks is not None:
@@ -355,7 +364,7 @@ def _keys_ok_top(data: Mapping, allowed: tuple[str, ...]) -> None:
         raise ValueError("sweep file: must be a TOML table")
     for key in data:
         if key not in allowed:
-            raise ValueError(f"{key}: unknown key or table{_sc._suggest(key, allowed)} "
+            raise ValueError(f"{_sc._name(key)}: unknown key or table{_sc._suggest(key, allowed)} "
                              f"(allowed: {', '.join(allowed)})")
 
 
@@ -444,20 +453,7 @@ def _timing_spec(table: Mapping, base: Scene, text: str, source: str) -> SweepSp
 def load_sweep(path: str | os.PathLike[str]) -> SweepSpec:
     """Read and validate a sweep file; errors are ``ValueError`` starting with the file name."""
     name = os.fspath(path)
-    try:
-        with open(path, "rb") as fh:
-            raw = fh.read()
-    except FileNotFoundError:
-        raise ValueError(f"{name}: sweep file not found") from None
-    except OSError as err:
-        raise ValueError(f"{name}: cannot read sweep file ({err.strerror or err})") from None
-    try:
-        text = raw.decode("utf-8")
-        data = tomllib.loads(text)
-    except UnicodeDecodeError:
-        raise ValueError(f"{name}: not a UTF-8 text file") from None
-    except tomllib.TOMLDecodeError as err:
-        raise ValueError(f"{name}: invalid TOML: {err}") from None
+    text, data = _sc._read_toml(path, "sweep")
     base_dir = os.path.dirname(os.path.abspath(name))
     try:
         return sweep_from_dict(data, text=text, source=name, base_dir=base_dir)
