@@ -250,3 +250,12 @@ def test_energy_audit_can_be_switched_off():
     assert math.isnan(ds.attrs["work_force"]) and math.isnan(ds.attrs["energy_residual"])
     free = vi.simulate(with_value(free_scene(t_end=2.0, restitution=0.5), "solver.energy_audit", False))
     assert abs(free.attrs["energy_residual"]) < 1e-12     # nothing to integrate: still exact
+
+
+def test_energy_audit_gives_up_rather_than_hang():
+    """Regression (found by fuzzing): a huge forcing frequency would need ~1e15 quadrature
+    nodes; the audit is dropped (NaN residual) instead of running for ever."""
+    scene = with_value(forced_scene(t_end=1.0), "forcing.omega", 99604401089358.0)
+    ds = vi.simulate(scene)
+    assert ds.attrs["t_reached"] == 1.0
+    assert math.isnan(ds.attrs["work_force"]) and math.isnan(ds.attrs["energy_residual"])

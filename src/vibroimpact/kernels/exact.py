@@ -122,9 +122,13 @@ def _quadrature_plan(bandwidth, length, n_max):
 
 @kernel
 def _segment_power(t_lo, t_hi, holding, t0, ph0, eta0, deta0, fm, t_s, z0, sm, touching,
-                   eta_star, basis, bandwidth, gl_x, gl_w, zt, ec, dc):
+                   eta_star, basis, bandwidth, gl_x, gl_w, zt, ec, dc, budget):
     """Work of the force and energy dissipated by damping over [t_lo, t_hi], in flight (from
-    the flight base) or held (the contact force does no work: the beam is still at x_i)."""
+    the flight base) or held (the contact force does no work: the beam is still at x_i).
+
+    Returns (work, damped, evaluations); evaluations = -1 (nothing integrated) when the
+    quadrature would need more than ``budget`` evaluations (a huge forcing frequency or
+    horizon): the caller then gives up the audit rather than the run."""
     b = fm[3]
     decay = fm[1]
     forcing_omega = fm[4]
@@ -132,7 +136,10 @@ def _segment_power(t_lo, t_hi, holding, t0, ph0, eta0, deta0, fm, t_s, z0, sm, t
     work = 0.0
     damped = 0.0
     if t_hi <= t_lo:
-        return work, damped
+        return work, damped, 0
+    need = 0.9 * bandwidth * (t_hi - t_lo) + 10.0
+    if not need <= budget:
+        return work, damped, -1
     pieces, nodes = _quadrature_plan(bandwidth, t_hi - t_lo, gl_x.shape[0])
     width = (t_hi - t_lo) / pieces
     for p in range(pieces):
@@ -152,7 +159,15 @@ def _segment_power(t_lo, t_hi, holding, t0, ph0, eta0, deta0, fm, t_s, z0, sm, t
             if forced:
                 work += w * pw * math.sin(forcing_omega * t)
             damped += w * pd
-    return work, damped
+    return work, damped, pieces * nodes
+
+
+@kernel
+def _add_power(work, damped, pw, pd, evals):
+    """Accumulate one segment of the audit; a segment over budget ends the audit (NaN)."""
+    if evals < 0:
+        return math.nan, math.nan, False
+    return work + pw, damped + pd, True
 
 
 @kernel
@@ -272,6 +287,7 @@ def run_exact(omega, decay, omega_d, phi_i, b, forcing_omega, forced,
     work_force = 0.0
     damped = 0.0
     t_done = t_start           # the audit has integrated the power up to here
+    audit_evals = 0            # its evaluations count against max_steps
     status = st.OK
     k = _emit_samples(0, t_a, sample_times, samples, t0, ph0, eta0, deta0, fm)
 
@@ -330,11 +346,11 @@ def run_exact(omega, decay, omega_d, phi_i, b, forcing_omega, forced,
             _held_state(t_hit, t0, ph0, eta0, deta0, fm, t_s, z0, sm, forced, touching,
                         stick_eta_star, stick_basis, zb, ea, da)
             if audit:
-                pw, pd = _segment_power(t_done, t_hit, True, t0, ph0, eta0, deta0, fm, t_s, z0,
+                pw, pd, evals = _segment_power(t_done, t_hit, True, t0, ph0, eta0, deta0, fm, t_s, z0,
                                         sm, touching, stick_eta_star, stick_basis, bandwidth,
-                                        gl_x, gl_w, zt, ec, dc)
-                work_force += pw
-                damped += pd
+                                        gl_x, gl_w, zt, ec, dc, max_steps - steps - audit_evals)
+                work_force, damped, audit = _add_power(work_force, damped, pw, pd, evals)
+                audit_evals += max(evals, 0)
                 t_done = t_hit
             sticks[n_stick, 0] = stick_reported
             sticks[n_stick, 1] = t_hit
@@ -436,11 +452,12 @@ def run_exact(omega, decay, omega_d, phi_i, b, forcing_omega, forced,
             lost += e_minus - e_plus
             min_v = min(min_v, v_minus)
             if audit:
-                pw, pd = _segment_power(t_done, t_star, False, t0, ph0, eta0, deta0, fm, t_s,
-                                        z0, sm, touching, stick_eta_star, stick_basis,
-                                        bandwidth, gl_x, gl_w, zt, ec, dc)
-                work_force += pw
-                damped += pd
+                pw, pd, evals = _segment_power(t_done, t_star, False, t0, ph0, eta0, deta0, fm,
+                                               t_s, z0, sm, touching, stick_eta_star,
+                                               stick_basis, bandwidth, gl_x, gl_w, zt, ec, dc,
+                                               max_steps - steps - audit_evals)
+                work_force, damped, audit = _add_power(work_force, damped, pw, pd, evals)
+                audit_evals += max(evals, 0)
                 t_done = t_star
             t0 = t_star
             ph0 = forcing_phase(forcing_omega, t0)
@@ -473,11 +490,11 @@ def run_exact(omega, decay, omega_d, phi_i, b, forcing_omega, forced,
             status = st.CAPACITY
             break
         if audit:
-            pw, pd = _segment_power(t_done, t_star, False, t0, ph0, eta0, deta0, fm, t_s, z0,
-                                    sm, touching, stick_eta_star, stick_basis, bandwidth, gl_x,
-                                    gl_w, zt, ec, dc)
-            work_force += pw
-            damped += pd
+            pw, pd, evals = _segment_power(t_done, t_star, False, t0, ph0, eta0, deta0, fm, t_s,
+                                           z0, sm, touching, stick_eta_star, stick_basis,
+                                           bandwidth, gl_x, gl_w, zt, ec, dc, max_steps - steps - audit_evals)
+            work_force, damped, audit = _add_power(work_force, damped, pw, pd, evals)
+            audit_evals += max(evals, 0)
             t_done = t_star
         lost += _project_to_stop(ea, da, phi_i, unit_u, omega)
         t0 = t_star
@@ -506,11 +523,11 @@ def run_exact(omega, decay, omega_d, phi_i, b, forcing_omega, forced,
         _held_state(t_a, t0, ph0, eta0, deta0, fm, t_s, z0, sm, forced, touching,
                     stick_eta_star, stick_basis, zb, ea, da)
     if audit and t_a > t_done:
-        pw, pd = _segment_power(t_done, t_a, holding, t0, ph0, eta0, deta0, fm, t_s, z0, sm,
-                                touching, stick_eta_star, stick_basis, bandwidth, gl_x, gl_w, zt,
-                                ec, dc)
-        work_force += pw
-        damped += pd
+        pw, pd, evals = _segment_power(t_done, t_a, holding, t0, ph0, eta0, deta0, fm, t_s, z0,
+                                       sm, touching, stick_eta_star, stick_basis, bandwidth, gl_x,
+                                       gl_w, zt, ec, dc, max_steps - steps - audit_evals)
+        work_force, damped, audit = _add_power(work_force, damped, pw, pd, evals)
+        audit_evals += max(evals, 0)
     for j in range(n):
         eta[j] = ea[j]
         deta[j] = da[j]
