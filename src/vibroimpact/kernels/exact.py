@@ -198,6 +198,17 @@ def _project_to_stop(e, d, phi_i, unit_u, omega):
 
 
 @kernel
+def _rebase_at_stop(t, e, d, eta0, deta0, phi_i, unit_u, omega, forcing_omega):
+    """Project (e, d) onto the stop and make it the flight base at t; returns the energy
+    removed and the forcing phase at t."""
+    lost = _project_to_stop(e, d, phi_i, unit_u, omega)
+    for j in range(e.shape[0]):
+        eta0[j] = e[j]
+        deta0[j] = d[j]
+    return lost, forcing_phase(forcing_omega, t)
+
+
+@kernel
 def _held_state(t, t0, ph0, eta0, deta0, fm, t_s, z0, sm, forced, touching, eta_star, basis,
                 zt, e_out, d_out):
     """Full state while sticking: free modes fly from the flight base, touching ones from z."""
@@ -360,13 +371,11 @@ def run_exact(omega, decay, omega_d, phi_i, b, forcing_omega, forced,
             t_a = t_hit
             if t_hit >= t_end and lam_b >= 0.0:
                 break
-            lost += _project_to_stop(ea, da, phi_i, unit_u, omega)
+            dl, ph0 = _rebase_at_stop(t_hit, ea, da, eta0, deta0, phi_i, unit_u, omega,
+                                      forcing_omega)
+            lost += dl
             holding = False
             t0 = t_hit
-            ph0 = forcing_phase(forcing_omega, t0)
-            for j in range(n):
-                eta0[j] = ea[j]
-                deta0[j] = da[j]
             g_a = 0.0
             dg_a = 0.0
             decisions = 0
@@ -496,12 +505,10 @@ def run_exact(omega, decay, omega_d, phi_i, b, forcing_omega, forced,
             work_force, damped, audit = _add_power(work_force, damped, pw, pd, evals)
             audit_evals += max(evals, 0)
             t_done = t_star
-        lost += _project_to_stop(ea, da, phi_i, unit_u, omega)
+        dl, ph0 = _rebase_at_stop(t_star, ea, da, eta0, deta0, phi_i, unit_u, omega,
+                                  forcing_omega)
+        lost += dl
         t0 = t_star
-        ph0 = forcing_phase(forcing_omega, t0)
-        for j in range(n):
-            eta0[j] = ea[j]
-            deta0[j] = da[j]
         g_a = 0.0
         dg_a = 0.0
         leaving = True
