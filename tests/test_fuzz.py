@@ -19,7 +19,7 @@ those caps are re-applied (so ``t_end = 1e300`` or ``amplitude = 1e300`` is a qu
 ends with a status, not a long one), with at most 16 modes and 2000 samples, and with the
 energy audit switched off when t_end x bandwidth is large (its quadrature is not bounded by
 max_steps, see ``cheap``).  Scenes that validate but are not cheap (e.g. ``beam.modes =
-10000``, whose sticking system alone takes minutes to build) are only validated.
+2000``, whose sticking system takes seconds to build) are only validated.
 
 Every test uses a fixed seed (``derandomize=True``) and no example database, so CI runs the
 same ~2600 examples every time (about 15 s on two cores).  For local bug hunting,
@@ -204,7 +204,7 @@ def floats_list(lo, hi, max_size=5):
 
 
 PLAUSIBLE = {
-    "beam.modes": st.one_of(st.integers(1, 8), st.sampled_from([0, -3, 10_000, 10_001, 2**63])),
+    "beam.modes": st.one_of(st.integers(1, 8), st.sampled_from([0, -3, 2_000, 2_001, 2**63])),
     "beam.boundary": st.sampled_from(["pinned-pinned", "clamped", "Pinned-Pinned", ""]),
     "beam.damping": st.one_of(unit(0, 1), st.sampled_from([1.0, 0.999999999, -1e-300])),
     "obstacle.x": st.one_of(unit(0, 1), st.sampled_from([0.0, 1.0, 1e-20, 1 - 1e-16, 0.25])),

@@ -231,7 +231,7 @@ BAD_VALUES = [
     ("beam.modes", 4.5, ["beam.modes = 4.5: must be an integer"]),
     ("beam.modes", 4.0, ["beam.modes = 4.0: must be an integer"]),
     ("beam.modes", "4", ["beam.modes = '4': must be an integer"]),
-    ("beam.modes", 10_001, ["beam.modes = 10001: must be an integer <= 10000", "cost"]),
+    ("beam.modes", 2_001, ["beam.modes = 2001: must be an integer <= 2000", "cost"]),
     ("beam.boundary", "clamped", ["beam.boundary = 'clamped': unknown boundary",
                                   "allowed: pinned-pinned"]),
     ("beam.boundary", "pinned", ["did you mean 'pinned-pinned'?"]),
@@ -337,10 +337,10 @@ def test_non_finite_in_toml_file(tmp_path):
 
 
 def test_accepted_edge_values():
-    s = Scene(beam=Beam(modes=10_000, damping=0.999), obstacle=Obstacle(restitution=0),
+    s = Scene(beam=Beam(modes=2_000, damping=0.999), obstacle=Obstacle(restitution=0),
               solver=Solver(time_rtol=1e-16, penetration_tol=9.9e-4, max_impacts=1),
               forcing=Forcing(amplitude=-5, omega=0))
-    assert s.beam.modes == 10_000 and s.obstacle.restitution == 0.0
+    assert s.beam.modes == 2_000 and s.obstacle.restitution == 0.0
     assert with_value(Scene(), "solver.time_rtol", 1e-3).solver.time_rtol == 1e-3
 
 

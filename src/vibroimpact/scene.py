@@ -70,8 +70,9 @@ IMPLEMENTED_METHODS = {"exact"}
 BOUNDARIES = ("pinned-pinned",)
 """Boundary conditions with closed-form modes."""
 
-MAX_MODES = 10_000
-"""Upper bound on beam.modes: impact maps and propagators cost O(modes^2) memory and time."""
+MAX_MODES = 2_000
+"""Upper bound on beam.modes: a scene's held-beam (sticking) eigenproblem costs O(modes^3)
+to build (0.4 s at 200 modes, ~4 s at 1600, minutes beyond), and every step O(modes)."""
 MAX_SAMPLES = 10_000_000
 """Upper bound on solver.t_end / output.sample_dt: every sample stores the full modal state."""
 MAX_SAMPLE_VALUES = 200_000_000
