@@ -53,7 +53,7 @@ sys.path.insert(0, os.path.join(ROOT, "src"))
 
 import vibroimpact  # noqa: E402
 from vibroimpact import sweep as sw  # noqa: E402
-from vibroimpact.scene import scene_to_toml, with_value  # noqa: E402
+from vibroimpact.scene import scene_to_toml  # noqa: E402
 from vibroimpact.engine import prepare, run  # noqa: E402
 
 PI2 = math.pi**2

@@ -27,7 +27,6 @@ from vibroimpact.scene import (
     Forcing,
     Initial,
     Obstacle,
-    Output,
     Scene,
     Solver,
     flatten_scene,

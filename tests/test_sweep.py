@@ -318,7 +318,7 @@ def test_nan_point_is_recorded_as_nonfinite(monkeypatch, small_spec):
 
 def test_stopped_point_keeps_its_samples_and_status():
     """A point limited to a few impacts stops early: samples up to there, NaN after."""
-    spec = make_spec(f'[sweep]\nparameter = "solver.max_impacts"\nvalues = [45, 1000000]\n'
+    spec = make_spec('[sweep]\nparameter = "solver.max_impacts"\nvalues = [45, 1000000]\n'
                      'transient_periods = 20\nrecord_periods = 10\n'
                      , scene=SCENE.replace("omega = 9.869604401089358", f"omega = {0.78 * PI2!r}"))
     ds = run_sweep(spec)

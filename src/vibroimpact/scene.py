@@ -28,7 +28,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from .modal import NODE_TOL
+from .modal import NODE_TOL, mode_shapes
 
 try:
     import tomllib
@@ -260,12 +260,6 @@ def _check(obj: Any, name: str, validator: Any, **kwargs: Any) -> None:
     object.__setattr__(obj, name, cleaned)
 
 
-def _mode_shapes(x: Any, modes: int) -> np.ndarray:
-    """Rows ``phi(x) = sqrt(2) sin(j pi x)``, ``j = 1..modes``, one row per position in ``x``."""
-    j = np.arange(1, modes + 1)
-    return np.sqrt(2.0) * np.sin(np.pi * np.outer(np.atleast_1d(np.asarray(x, float)), j))
-
-
 # --------------------------------------------------------------------------- tables
 
 
@@ -459,7 +453,7 @@ class Scene:
             raise _fail("obstacle.points", points,
                         f"collocation with beam.modes = {modes} needs {expected} "
                         f"(modes - 1), got {len(points)}")
-        phi = _mode_shapes([*points, self.obstacle.x], modes)
+        phi = mode_shapes(np.array([*points, self.obstacle.x]), modes)
         cond = float(np.linalg.cond(phi))
         if not math.isfinite(cond) or cond > MAX_CONDITION:
             raise _fail("obstacle.points", points,
@@ -513,7 +507,7 @@ def _initial_stop_displacement(scene: Scene) -> tuple[float, str]:
     with np.errstate(over="ignore", invalid="ignore"):  # huge values: inf/nan, reported by the caller
         if init.modal_displacement is not None:
             eta = np.asarray(init.modal_displacement, float)
-            w = float(_mode_shapes(x, len(eta))[0] @ eta) if eta.size else 0.0
+            w = float(mode_shapes(x, len(eta)) @ eta) if eta.size else 0.0
             return w, "initial.modal_displacement"
         a = np.asarray(init.displacement, float)
         k = np.arange(1, a.size + 1)

@@ -761,9 +761,9 @@ def _timing_chunk(core: _Core, pieces) -> dict:
             try:
                 ref_scene = _timing_scene(spec, law, m, "exact")
                 times = np.linspace(0.0, ref_scene.solver.t_end, spec.error_samples)
-                ref, w_ref = _stop_history(ref_scene, times)
+                _, w_ref = _stop_history(ref_scene, times)
             except Exception as exc:
-                ref, w_ref = None, None
+                w_ref = None
                 messages = [f"exact reference: {type(exc).__name__}: {exc}"] * nm
             for c, method in enumerate(methods):
                 try:

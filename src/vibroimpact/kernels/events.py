@@ -19,7 +19,7 @@ Approaching a transversal crossing from below these steps converge quadratically
 
 import math
 
-from ._jit import inline_kernel, kernel
+from ._jit import inline_kernel
 
 
 @inline_kernel
