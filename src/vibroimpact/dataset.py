@@ -8,6 +8,7 @@ import numpy as np
 import xarray as xr
 
 from . import __version__, modal
+from .files import atomic_write
 from .kernels import status as st
 from .scene import flatten_scene, scene_to_toml
 
@@ -119,21 +120,6 @@ def simulation_dataset(scene, model, result, sample_times=None):
 
 
 def write_netcdf(ds, path):
-    """Write atomically (temp file then rename) so a failed write leaves no partial file."""
-    import os
-    import tempfile
-
-    path = os.fspath(path)
-    directory = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".nc", dir=directory)
-    os.close(fd)
-    umask = os.umask(0)
-    os.umask(umask)
-    try:
-        ds.to_netcdf(tmp, engine="netcdf4", format="NETCDF4")
-        os.chmod(tmp, 0o666 & ~umask)          # mkstemp's 0600 is not what a user expects
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
+    """Write a Dataset as netCDF4, atomically (a failed write leaves no partial file)."""
+    return atomic_write(path, lambda tmp: ds.to_netcdf(tmp, engine="netcdf4", format="NETCDF4"),
+                        suffix=".nc")

@@ -208,19 +208,13 @@ def plot_dataset(ds, path: str | os.PathLike[str], dpi: int = 130) -> str:
     else:
         raise ValueError(f"kind = {kind!r}: not a vibroimpact sweep dataset "
                          "(expected the attribute kind = 'bifurcation' or 'timing')")
-    import tempfile
+    from .files import atomic_write
 
-    path = os.fspath(path)
-    directory = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=os.path.splitext(path)[1], dir=directory)
-    os.close(fd)
     try:                                   # atomic: a failed draw leaves no partial figure
-        fig.savefig(tmp, dpi=dpi)
-        os.replace(tmp, path)
+        path = atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=dpi),
+                            suffix=os.path.splitext(os.fspath(path))[1])
     finally:
         plt.close(fig)
-        if os.path.exists(tmp):
-            os.remove(tmp)
     return path
 
 

@@ -85,7 +85,6 @@ import json
 import math
 import os
 import sys
-import tempfile
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -98,6 +97,7 @@ from . import scene as _sc
 from .kernels import status as st
 from .scene import Scene, scene_from_dict, scene_to_toml, with_value
 from .engine import prepare
+from .files import atomic_write
 from .engine import run as run_model
 
 __all__ = [
@@ -886,18 +886,11 @@ def checkpoint_dir_for(output: str | os.PathLike[str]) -> str:
 
 
 def _atomic_write(path: str, write) -> None:
-    directory = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=directory)
-    try:
-        with os.fdopen(fd, "wb") as fh:
+    """Atomic write through a binary file handle (``files.atomic_write`` gives a path)."""
+    def by_path(tmp):
+        with open(tmp, "wb") as fh:
             write(fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
+    atomic_write(path, by_path)
 
 
 class _Checkpoints:
