@@ -10,7 +10,7 @@ import xarray as xr
 
 import vibroimpact as vi
 from vibroimpact import modal
-from vibroimpact.dataset import write_netcdf
+from vibroimpact.io import write_netcdf
 from vibroimpact.scene import scene_from_dict
 from vibroimpact.sweep import run_sweep, sweep_from_dict
 

@@ -10,7 +10,7 @@ from scipy.integrate import solve_ivp
 from vibroimpact import modal
 from vibroimpact.engine import prepare, run
 from vibroimpact.engine import INITIAL_IMPACT_CAPACITY
-from vibroimpact.integrators import run_integrator
+from vibroimpact.engine.integrators import run_integrator
 from vibroimpact.kernels import status as st
 from vibroimpact.kernels.flight import flight_state_py
 from vibroimpact.scene import scene_from_dict, with_value

@@ -9,7 +9,7 @@ import pytest
 
 from naive import naive_penalty, naive_rank_one_eigenvalues
 from vibroimpact import modal, simulate
-from vibroimpact.contact import rank_one_eigh
+from vibroimpact.engine.contact import rank_one_eigh
 from vibroimpact.scene import scene_from_dict
 
 FREE = {"beam": {"modes": 4}, "initial": {"displacement": [-1.01]}}

@@ -178,7 +178,7 @@ def test_no_forcing_means_no_forcing_terms():
 
 
 def test_sampled_output_and_netcdf_round_trip(tmp_path):
-    from vibroimpact.dataset import write_netcdf
+    from vibroimpact.io import write_netcdf
 
     scene = scene_from_dict({
         "beam": {"modes": 4}, "obstacle": {"x": 0.5},

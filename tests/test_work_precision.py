@@ -20,7 +20,7 @@ from vibroimpact.plot import plot_dataset
 from vibroimpact.sweep import impact_errors, load_sweep, run_sweep, sweep_from_dict
 
 PNG = b"\x89PNG\r\n\x1a\n"
-HAVE_INTEGRATORS = importlib.util.find_spec("vibroimpact.integrators") is not None
+HAVE_INTEGRATORS = importlib.util.find_spec("vibroimpact.engine.integrators") is not None
 needs_integrators = pytest.mark.skipif(
     not HAVE_INTEGRATORS, reason="vibroimpact.integrators (rk4/dopri5) is not in this checkout yet")
 

@@ -1,7 +1,7 @@
 """vibroimpact: a pinned-pinned Euler-Bernoulli beam striking a rigid stop, simulated fast and
 with certified event location, and swept over parameters into xarray/netCDF datasets."""
 
-__version__ = "0.1.0"
+from ._version import __version__  # noqa: E402
 
 from .scene import Scene, load_scene  # noqa: E402
 from .engine import simulate  # noqa: E402

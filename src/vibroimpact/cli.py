@@ -100,7 +100,7 @@ def _impact_table(ds, rows=8):
 
 def _simulate(args):
     from . import load_scene, simulate
-    from .dataset import write_netcdf
+    from .io import write_netcdf
     from .scene import with_value
 
     scene = load_scene(args.scene)
@@ -294,7 +294,7 @@ def main(argv=None):
     parser = _build_parser()
     args = parser.parse_args(argv)
     if args.version:
-        from . import __version__
+        from ._version import __version__
         print(__version__)
         return 0
     if args.command is None:

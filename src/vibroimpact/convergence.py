@@ -47,7 +47,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from . import __version__, modal
+from . import modal
+from ._version import __version__
 from .scene import MAX_MODES, Scene, with_value
 
 if TYPE_CHECKING:                    # xarray is imported where it is used (import cost)
@@ -306,7 +307,7 @@ def run_convergence(scene: Scene, modes, *, tol: float = 1e-3, t_end: float | No
 def _dataset(scene: Scene, modes, tol: float, results) -> xr.Dataset:
     import xarray as xr
 
-    from .dataset import scene_attributes
+    from .engine.dataset import scene_attributes
 
     nm = len(modes)
     counts = np.array([r["impacts"].shape[0] for r in results], dtype=np.int64)
@@ -472,7 +473,7 @@ def convergence_table(ds: xr.Dataset) -> str:
 
 def write_convergence(ds: xr.Dataset, path) -> str:
     """Write the convergence Dataset as netCDF4, atomically."""
-    from .dataset import write_netcdf
+    from .io import write_netcdf
 
     return write_netcdf(ds, path)
 
@@ -499,7 +500,7 @@ def _title(ds: xr.Dataset) -> str:
 
 def plot_convergence(ds: xr.Dataset, path, dpi: int = 130) -> str:
     """Energy loss per impact (first impact, mean over the compared ones) and U against N."""
-    from .files import atomic_write
+    from .io import atomic_write
     from .plot import pyplot
 
     plt = pyplot()

@@ -375,7 +375,7 @@ def plot_dataset(ds, path: str | os.PathLike[str], dpi: int = 130) -> str:
     else:
         raise ValueError(f"kind = {kind!r}: not a vibroimpact sweep dataset "
                          "(expected the attribute kind = 'bifurcation', 'timing' or 'convergence')")
-    from .files import atomic_write
+    from .io import atomic_write
 
     try:                                   # atomic: a failed draw leaves no partial figure
         path = atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=dpi),

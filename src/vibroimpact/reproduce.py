@@ -151,7 +151,7 @@ class _Context:
         """Simulate a scene once per call and write ``<name>.nc``."""
         if name in self.datasets:
             return self.datasets[name]
-        from .dataset import write_netcdf
+        from .io import write_netcdf
         from .engine import simulate
 
         scene = self.scene(name)
@@ -173,13 +173,13 @@ class _Context:
         return ds
 
     def write(self, ds, filename):
-        from .dataset import write_netcdf
+        from .io import write_netcdf
 
         return self._record(write_netcdf(ds, self.out / filename))
 
     def save(self, fig, name, caption):
         """Add the caption under the axes and save ``<name>.png`` atomically."""
-        from .files import atomic_write
+        from .io import atomic_write
 
         plt = pyplot()
         try:
@@ -205,7 +205,7 @@ def _compact_png(path, colours=PNG_COLOURS):
         from PIL import Image
     except ImportError:  # pragma: no cover - matplotlib depends on Pillow
         return path
-    from .files import atomic_write
+    from .io import atomic_write
 
     with Image.open(path) as im:
         image = im.convert("RGB").quantize(colors=colours, method=Image.Quantize.MEDIANCUT,
@@ -375,7 +375,7 @@ def _fig8(ctx):
     import xarray as xr
 
     from . import modal
-    from .dataset import DIMENSIONLESS
+    from .engine.dataset import DIMENSIONLESS
 
     names = _collocation_runs(ctx)
     x = np.linspace(0.0, 1.0, PROFILE_POINTS)

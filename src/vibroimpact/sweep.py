@@ -118,13 +118,13 @@ from typing import Any
 
 import numpy as np
 
-from . import __version__
+from ._version import __version__
 from . import modal
 from . import scene as _sc
 from .kernels import status as st
 from .scene import Scene, scene_from_dict, scene_to_toml, with_value
 from .engine import prepare
-from .files import atomic_write
+from .io import atomic_write
 from .engine import run as run_model
 
 __all__ = [
@@ -1634,7 +1634,7 @@ def _timing_dataset(spec: SweepSpec, done: dict):
 
 def write_sweep(ds, path: str | os.PathLike[str], complevel: int = 4) -> None:
     """Write a sweep Dataset as compressed netCDF4, atomically (temp file, then rename)."""
-    from .dataset import write_netcdf
+    from .io import write_netcdf
 
     ds = ds.copy()
     for name, var in ds.variables.items():

@@ -12,7 +12,7 @@ error accumulates inside a segment.  The driver is resumable: it stops with a st
 the state where it stopped, and the caller may call it again from there (``CAPACITY`` when
 the impact buffer is full, and ``t_end`` reached for chunked runs).
 
-counters (float64, written): see ``COUNTER_NAMES``.
+counters (float64, written): see ``records.COUNTER_NAMES``.
 """
 
 import math
@@ -23,25 +23,14 @@ from . import status as st
 from ._jit import inline_kernel, kernel
 from .events import _quadratic_step, certified_step, newton_bisect_step
 from .flight import flight_model, flight_state, forcing_phase, modal_acceleration, modal_energy
+from .decisions import (GAP_NOISE, MAX_CONTACT_DECISIONS, accumulation_point,
+                        holds_after_impact, project_to_stop)
 from .impact import apply_impact
+from . import records as rec
+from .records import write_record, write_stick
 from .stick import (stick_coordinates, stick_force, stick_force_bound, stick_force_integral,
                     stick_force_noise, stick_force_rates, stick_model, stick_propagate,
                     stick_state)
-
-COUNTER_NAMES = (
-    "t_reached", "impacts", "recorded", "samples", "steps",
-    "min_impact_velocity", "grazing_margin", "energy_lost", "root_iterations", "sticks",
-    "graze_iterations", "work_force", "energy_damped", "energy_stored",
-)
-N_COUNTERS = len(COUNTER_NAMES)
-IMPACT_FIELDS = ("impact_time", "velocity_before", "velocity_after",
-                 "energy_before", "energy_after", "impulse",
-                 "contact_duration", "max_penetration")    # the last two: penalty contacts
-N_IMPACT_FIELDS = len(IMPACT_FIELDS)
-STICK_FIELDS = ("stick_start", "stick_end", "stick_force_start", "stick_force_release")
-N_STICK_FIELDS = len(STICK_FIELDS)
-MAX_CONTACT_DECISIONS = 64     # consecutive stick/fly decisions without progress -> chatter
-GAP_NOISE = 16.0 * 2.220446049250313e-16
 
 MAX_ROOT_ITERATIONS = 200
 MAX_GRAZE_ITERATIONS = 40
@@ -53,30 +42,6 @@ def _dot(a, b):
     for j in range(a.shape[0]):
         s += a[j] * b[j]
     return s
-
-
-@inline_kernel
-def write_record(impacts, row, t, v_before, v_after, e_before, e_after, impulse, duration,
-                 depth):
-    """One row of IMPACT_FIELDS (an impact: duration = depth = 0; a penalty contact: its
-    start, entry/exit velocity and energy, impulse, duration and largest penetration)."""
-    impacts[row, 0] = t
-    impacts[row, 1] = v_before
-    impacts[row, 2] = v_after
-    impacts[row, 3] = e_before
-    impacts[row, 4] = e_after
-    impacts[row, 5] = impulse
-    impacts[row, 6] = duration
-    impacts[row, 7] = depth
-
-
-@inline_kernel
-def write_stick(sticks, row, start, end, force_start, force_end):
-    """One row of STICK_FIELDS (a sticking interval)."""
-    sticks[row, 0] = start
-    sticks[row, 1] = end
-    sticks[row, 2] = force_start
-    sticks[row, 3] = force_end
 
 
 @inline_kernel
@@ -204,33 +169,6 @@ def _audit_segment(t_lo, t_hi, holding, t0, ph0, eta0, deta0, fm, t_s, z0, sm, t
     return work + pw, damped + pd, True, evals_done + evals
 
 
-@kernel
-def _accumulation_point(t, t1, t2, restitution):
-    """Where impacts ... < t2 < t1 <= t accumulate; t if they do not look like they do.
-
-    The held phase starts at t (the bounces left are below the penetration tolerance); the
-    reported stick start is the Zeno point t1 + d1 R / (1 - R), d1 = t1 - t2: at the
-    accumulation the acceleration is constant over the bounces, so each interval is R times
-    the last (the measured ratio of the last, barely resolved bounces is noisier than R).
-    """
-    d1 = t1 - t2
-    if not (d1 > 0.0 and t - t1 <= d1 and 0.0 < restitution < 1.0):
-        return t
-    return max(t, t1 + d1 * restitution / (1.0 - restitution))
-
-
-@kernel
-def _project_to_stop(e, d, phi_i, unit_u, omega):
-    """Put the state exactly on the stop with zero normal velocity; returns the energy removed."""
-    before = modal_energy(e, d, omega)
-    gap = _dot(phi_i, e) - 1.0
-    v = _dot(phi_i, d)
-    for j in range(e.shape[0]):
-        e[j] -= phi_i[j] * gap / unit_u
-        d[j] -= phi_i[j] * v / unit_u
-    return before - modal_energy(e, d, omega)
-
-
 @inline_kernel
 def _new_flight_base(t, e, d, eta0, deta0, ea, da, forcing_omega):
     """(e, d) at t becomes the flight base and the accepted point; returns the forcing phase."""
@@ -256,7 +194,7 @@ def _enter_phase(t, e, d, touching, eta_star, basis, sm, l0, beta, forcing_omega
 def _rebase_at_stop(t, e, d, eta0, deta0, phi_i, unit_u, omega, forcing_omega):
     """Project (e, d) onto the stop and make it the flight base at t; returns the energy
     removed and the forcing phase at t."""
-    lost = _project_to_stop(e, d, phi_i, unit_u, omega)
+    lost = project_to_stop(e, d, phi_i, unit_u, omega)
     for j in range(e.shape[0]):
         eta0[j] = e[j]
         deta0[j] = d[j]
@@ -617,9 +555,8 @@ def run_exact(omega, decay, omega_d, phi_i, b, forcing_omega, forced,
                 status = st.MAX_IMPACTS
                 break
             curvature = abs(_gap_curvature(t_star, ea, da, fm, phi_i))
-            contact = (restitution == 0.0
-                       or v_minus <= chatter_velocity_tol * math.sqrt(2.0 * unit_u * e_minus)
-                       or v_minus * v_minus <= 2.0 * curvature * penetration_tol)
+            contact = holds_after_impact(restitution, v_minus, e_minus, curvature, unit_u,
+                                         chatter_velocity_tol, penetration_tol)
             if not contact:
                 decisions = 0
                 continue
@@ -651,7 +588,7 @@ def run_exact(omega, decay, omega_d, phi_i, b, forcing_omega, forced,
             lam_a, dlam_a = _enter_phase(t_s, ea, da, touching, stick_eta_star, stick_basis,
                                          sm, stick_l0, stick_beta, forcing_omega, z0, za)
             lam_start = lam_a
-            stick_reported = _accumulation_point(t_star, t_imp1, t_imp2, restitution)
+            stick_reported = accumulation_point(t_star, t_imp1, t_imp2, restitution)
         elif decisions >= 2:
             h_prev *= 0.25     # re-entered the stop at once: creep forward with shorter steps
 
@@ -671,20 +608,20 @@ def run_exact(omega, decay, omega_d, phi_i, b, forcing_omega, forced,
     for j in range(n):
         eta[j] = ea[j]
         deta[j] = da[j]
-    counters[0] = t_a
-    counters[1] = n_impacts
-    counters[2] = n_rec
-    counters[3] = k
-    counters[4] = steps
-    counters[5] = min_v
-    counters[6] = margin
-    counters[7] = lost
-    counters[8] = root_iters
-    counters[9] = n_stick
-    counters[10] = graze_iters
-    counters[11] = work_force
-    counters[12] = damped
-    counters[13] = stored
+    counters[rec.T_REACHED] = t_a
+    counters[rec.IMPACTS] = n_impacts
+    counters[rec.RECORDED] = n_rec
+    counters[rec.SAMPLES] = k
+    counters[rec.STEPS] = steps
+    counters[rec.MIN_IMPACT_VELOCITY] = min_v
+    counters[rec.GRAZING_MARGIN] = margin
+    counters[rec.ENERGY_LOST] = lost
+    counters[rec.ROOT_ITERATIONS] = root_iters
+    counters[rec.STICKS] = n_stick
+    counters[rec.GRAZE_ITERATIONS] = graze_iters
+    counters[rec.WORK_FORCE] = work_force
+    counters[rec.ENERGY_DAMPED] = damped
+    counters[rec.ENERGY_STORED] = stored
     return status
 
 

@@ -29,7 +29,7 @@ the next bounce would be shallower than penetration_tol, or the beam re-enters t
 one step of leaving it -- and only if lam > 0.  Held, the acceleration is the free one minus its
 component along phi_i (so g'' = 0), integrated by the same method.
 
-counters (float64, written): see ``COUNTER_NAMES``.  Kernels never raise: they return a
+counters (float64, written): see ``records.COUNTER_NAMES``.  Kernels never raise: they return a
 status code of ``status``.
 """
 
@@ -40,8 +40,10 @@ import numpy as np
 from . import status as st
 from ._jit import inline_kernel, kernel
 from .events import newton_bisect_step
-from .exact import (GAP_NOISE, MAX_CONTACT_DECISIONS, _accumulation_point, _project_to_stop,
-                    write_record, write_stick)
+from .decisions import (GAP_NOISE, MAX_CONTACT_DECISIONS, accumulation_point,
+                        holds_after_impact, project_to_stop)
+from . import records as rec
+from .records import write_record, write_stick
 from .flight import modal_energy
 from .impact import PENALTY, apply_impact
 
@@ -54,12 +56,6 @@ CONTACT = 1
 HELD = 2
 
 N_AUX = 4                  # W, D, Q, L after eta and eta'
-COUNTER_NAMES = (
-    "t_reached", "impacts", "recorded", "samples", "steps", "rejected_steps",
-    "min_impact_velocity", "energy_lost", "root_iterations", "sticks", "work_force",
-    "energy_damped", "energy_stored", "evaluations",
-)
-N_COUNTERS = len(COUNTER_NAMES)
 MAX_ROOT_ITERATIONS = 200
 
 # events handled after a step (or at once)
@@ -698,9 +694,8 @@ def run_integrator(method, omega, decay, phi_i, b, forcing_omega, forced,
                     break
                 curv = abs(_free_gap_acc(t_a, ya, n, w2, dec2, phi_i, pb, forced,
                                          forcing_omega))
-                if not (restitution == 0.0
-                        or v_minus <= chatter_velocity_tol * math.sqrt(2.0 * unit_u * e_minus)
-                        or v_minus * v_minus <= 2.0 * curv * penetration_tol):
+                if not holds_after_impact(restitution, v_minus, e_minus, curv, unit_u,
+                                          chatter_velocity_tol, penetration_tol):
                     decisions = 0
                     continue
             else:
@@ -717,7 +712,7 @@ def run_integrator(method, omega, decay, phi_i, b, forcing_omega, forced,
             if n_stick >= stick_cap:
                 status = st.CAPACITY
                 break
-            lost += _project_to_stop(ya[:n], ya[n:n2], phi_i, unit_u, omega)
+            lost += project_to_stop(ya[:n], ya[n:n2], phi_i, unit_u, omega)
             g_a = 0.0
             dg_a = 0.0
             leaving = True
@@ -727,7 +722,7 @@ def run_integrator(method, omega, decay, phi_i, b, forcing_omega, forced,
                 phase = HELD
                 lam_a = lam
                 lam_start = lam
-                stick_reported = _accumulation_point(t_a, t_imp1, t_imp2, restitution)
+                stick_reported = accumulation_point(t_a, t_imp1, t_imp2, restitution)
             continue
         if ev == _EV_RELEASE:
             lam_rel = _free_gap_acc(t_ev, ye, n, w2, dec2, phi_i, pb, forced,
@@ -737,7 +732,7 @@ def run_integrator(method, omega, decay, phi_i, b, forcing_omega, forced,
             for i in range(m):
                 ya[i] = ye[i]
             t_a = t_ev
-            lost += _project_to_stop(ya[:n], ya[n:n2], phi_i, unit_u, omega)
+            lost += project_to_stop(ya[:n], ya[n:n2], phi_i, unit_u, omega)
             phase = FLIGHT
             g_a = 0.0
             dg_a = 0.0
@@ -801,18 +796,18 @@ def run_integrator(method, omega, decay, phi_i, b, forcing_omega, forced,
     for j in range(n):
         eta[j] = ya[j]
         deta[j] = ya[n + j]
-    counters[0] = t_a
-    counters[1] = n_impacts
-    counters[2] = n_rec
-    counters[3] = k
-    counters[4] = steps
-    counters[5] = rejected
-    counters[6] = min_v
-    counters[7] = lost + ya[q + 3]
-    counters[8] = root_iters
-    counters[9] = n_stick
-    counters[10] = ya[q]
-    counters[11] = ya[q + 1]
-    counters[12] = stored
-    counters[13] = evals
+    counters[rec.T_REACHED] = t_a
+    counters[rec.IMPACTS] = n_impacts
+    counters[rec.RECORDED] = n_rec
+    counters[rec.SAMPLES] = k
+    counters[rec.STEPS] = steps
+    counters[rec.REJECTED_STEPS] = rejected
+    counters[rec.MIN_IMPACT_VELOCITY] = min_v
+    counters[rec.ENERGY_LOST] = lost + ya[q + 3]
+    counters[rec.ROOT_ITERATIONS] = root_iters
+    counters[rec.STICKS] = n_stick
+    counters[rec.WORK_FORCE] = ya[q]
+    counters[rec.ENERGY_DAMPED] = ya[q + 1]
+    counters[rec.ENERGY_STORED] = stored
+    counters[rec.EVALUATIONS] = evals
     return status

@@ -1,4 +1,4 @@
-"""The generic integrators ``rk4`` and ``dopri5`` behind ``engine.run``.
+"""The ``rk4`` and ``dopri5`` methods: the generic integrators behind ``engine.run``.
 
 ``run_integrator`` has the signature and the semantics of ``engine.run`` (full-mode state
 arrays in and out, active modes inside, impact buffer grown on CAPACITY and the run resumed,
@@ -11,8 +11,9 @@ from __future__ import annotations
 
 import math
 
-from .kernels.integrate import COUNTER_NAMES, METHOD_CODES
-from .kernels.integrate import run_integrator as _kernel
+from ..kernels.integrate import METHOD_CODES
+from ..kernels.integrate import run_integrator as _kernel
+from .drive import drive
 
 
 def run_integrator(model, scene, t_end: float, *, eta=None, deta=None, t_start=0.0,
@@ -24,13 +25,10 @@ def run_integrator(model, scene, t_end: float, *, eta=None, deta=None, t_start=0
     t_reached (nonzero when the run ends inside a contact), ``grazing_margin`` is inf (not
     measured by these methods) and ``graze_iterations`` 0.
     """
-    from .engine import drive
-
     solver = scene.solver
-    ob = scene.obstacle
     method = METHOD_CODES[solver.method]
     audit_on = solver.energy_audit if energy_audit is None else bool(energy_audit)
-    audit = bool(audit_on and (model.forced or scene.beam.damping != 0.0))
+    audit = bool(audit_on and (model.forced or model.decay.max() > 0.0))
     dt = float(solver.dt) if solver.dt is not None else math.nan
     max_step = float(solver.max_step) if solver.max_step is not None else math.inf
 
@@ -39,12 +37,12 @@ def run_integrator(model, scene, t_end: float, *, eta=None, deta=None, t_start=0
             method, model.omega, model.decay, model.phi_impact, model.modal_force,
             float(model.forcing_omega), bool(model.forced), int(model.law_code),
             float(model.restitution),
-            model.collocation, float(model.unit_velocity), float(ob.stiffness),
-            float(ob.exponent), float(ob.contact_damping), e, d, t, float(t_end),
+            model.collocation, float(model.unit_velocity), model.stiffness,
+            model.exponent, model.contact_damping, e, d, t, float(t_end),
             float(t_record), times, samples, buf, stick_buf, dt,
             float(solver.rtol), float(solver.atol), max_step, float(solver.penetration_tol),
             float(solver.time_rtol), float(solver.chatter_velocity_tol), impacts_left,
             steps_left, audit, counters)
 
-    return drive(model, scene, COUNTER_NAMES, call, eta=eta, deta=deta, t_start=t_start,
+    return drive(model, scene, call, eta=eta, deta=deta, t_start=t_start,
                  sample_times=sample_times, max_impacts=max_impacts, audit=audit_on)

@@ -22,7 +22,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from .sticking import MAX_EIGENVECTOR_CONDITION, StickSystem, pack_modes
+from .held import MAX_EIGENVECTOR_CONDITION, StickSystem, pack_modes
 
 
 def _secular_roots(d, p2, k):

@@ -1,4 +1,5 @@
-"""Atomic file output: write a temp file beside the target, flush it to disk, rename it.
+"""File output: netCDF datasets written atomically (a temp file beside the target, flushed,
+renamed).
 
 A run that dies mid-write leaves the previous file (or none), never a partial one; the
 result gets the usual permissions (0666 less the umask), not mkstemp's 0600.
@@ -30,3 +31,9 @@ def atomic_write(path, write, suffix=""):
             os.remove(tmp)
         raise
     return path
+
+
+def write_netcdf(ds, path):
+    """Write a Dataset as netCDF4, atomically (a failed write leaves no partial file)."""
+    return atomic_write(path, lambda tmp: ds.to_netcdf(tmp, engine="netcdf4", format="NETCDF4"),
+                        suffix=".nc")

@@ -1,4 +1,5 @@
-"""Build the simulation Dataset (DESIGN.md section 4) with CF-style units/long_name."""
+"""Build the simulation Dataset (docs/architecture.md, "Datasets") with CF-style units and
+long_name, from a RunResult read by record field name."""
 
 from __future__ import annotations
 
@@ -7,10 +8,11 @@ import math
 import numpy as np
 import xarray as xr
 
-from . import __version__, modal
-from .files import atomic_write
-from .kernels import status as st
-from .scene import flatten_scene, scene_to_toml
+from .. import modal
+from .._version import __version__
+from ..kernels import status as st
+from ..kernels.records import IMPACT_COLUMNS, STICK_COLUMNS
+from ..scene import flatten_scene, scene_to_toml
 
 DIMENSIONLESS = "1"
 
@@ -23,7 +25,7 @@ IMPACT_VARIABLES = {
     "impulse": ("impulse applied at x_i (collocation: equivalent point impulse; penalty: "
                 "-K times the integral of the penetration over the contact)", DIMENSIONLESS),
 }
-CONTACT_VARIABLES = {      # penalty law only; columns 6, 7 of the impact records
+CONTACT_VARIABLES = {      # penalty law only
     "contact_duration": ("duration of the penalty contact (penetration > 0)", DIMENSIONLESS),
     "max_penetration": ("largest penetration w(x_i) - 1 during the contact", DIMENSIONLESS),
 }
@@ -69,14 +71,13 @@ def simulation_dataset(scene, model, result, sample_times=None):
     imp = result.impacts
     penalty = scene.obstacle.law == "penalty"
     data_vars = {}
-    for i, name in enumerate(IMPACT_VARIABLES):
-        long_name, units = IMPACT_VARIABLES[name]
+    for name, (long_name, units) in IMPACT_VARIABLES.items():
         if penalty:
             long_name = PENALTY_NAMES.get(name, long_name)
-        data_vars[name] = _var(("impact",), imp[:, i], long_name, units)
+        data_vars[name] = _var(("impact",), imp[:, IMPACT_COLUMNS[name]], long_name, units)
     if penalty:
-        for i, name in enumerate(CONTACT_VARIABLES, start=len(IMPACT_VARIABLES)):
-            data_vars[name] = _var(("impact",), imp[:, i], *CONTACT_VARIABLES[name])
+        for name, (long_name, units) in CONTACT_VARIABLES.items():
+            data_vars[name] = _var(("impact",), imp[:, IMPACT_COLUMNS[name]], long_name, units)
     n = model.n_modes
     data_vars["eta_final"] = _var(("mode",), result.eta, "modal displacement at the end of the run")
     data_vars["eta_dot_final"] = _var(("mode",), result.deta, "modal velocity at the end of the run")
@@ -85,8 +86,8 @@ def simulation_dataset(scene, model, result, sample_times=None):
     active[model.active] = 1
     data_vars["mode_simulated"] = _var(("mode",), active, "1 if the mode was simulated, 0 if dropped as unexcitable")
     sticks = result.sticks
-    for i, (name, long_name) in enumerate(STICK_VARIABLES.items()):
-        data_vars[name] = _var(("stick",), sticks[:, i], long_name)
+    for name, long_name in STICK_VARIABLES.items():
+        data_vars[name] = _var(("stick",), sticks[:, STICK_COLUMNS[name]], long_name)
     coords = {"mode": ("mode", np.arange(1, n + 1), {"long_name": "mode number j"})}
     if sample_times is not None:
         k = result.samples.shape[0]
@@ -150,8 +151,3 @@ def simulation_dataset(scene, model, result, sample_times=None):
     )
     return xr.Dataset(data_vars, coords=coords, attrs=attrs)
 
-
-def write_netcdf(ds, path):
-    """Write a Dataset as netCDF4, atomically (a failed write leaves no partial file)."""
-    return atomic_write(path, lambda tmp: ds.to_netcdf(tmp, engine="netcdf4", format="NETCDF4"),
-                        suffix=".nc")

@@ -1,0 +1,116 @@
+"""The resumable drive loop every method shares, and the raw result of one run.
+
+A driver kernel runs until t_end or a status; when its impact buffer fills it returns
+CAPACITY with the state where it stopped, and ``drive`` grows the buffer and calls it again,
+summing the counters (named in ``kernels.records``) into one ``RunResult``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..kernels import records as rec
+from ..kernels import status as st
+from ..scene import Scene
+from .model import Model
+
+INITIAL_IMPACT_CAPACITY = 256
+
+
+@dataclass
+class RunResult:
+    """Raw arrays of one run (active modes only in ``samples``; full modes in eta/deta)."""
+
+    status: int
+    t_reached: float
+    impacts: np.ndarray          # (m, 8): IMPACT_FIELDS
+    impacts_total: int           # including those before t_record
+    sticks: np.ndarray           # (s, 4): STICK_FIELDS
+    samples: np.ndarray          # (k, 2 n_active): eta then eta' at the sample times reached
+    eta: np.ndarray              # (n_modes,) state at t_reached
+    deta: np.ndarray
+    steps: int
+    root_iterations: int
+    work_force: float            # energy audit (NaN when not computed)
+    energy_damped: float
+    graze_iterations: int
+    min_impact_velocity: float
+    grazing_margin: float
+    energy_lost: float
+    rejected_steps: int = 0      # adaptive integrators: steps rejected by the error control
+    energy_stored: float = 0.0   # penalty: spring energy at t_reached (nonzero if in contact)
+
+    @property
+    def status_name(self):
+        return st.NAMES[self.status]
+
+
+SUMMED_COUNTERS = ("impacts", "steps", "rejected_steps", "root_iterations", "graze_iterations",
+                   "energy_lost", "work_force", "energy_damped")
+"""Kernel counters that add up over the resumed calls of one run."""
+
+
+def drive(model: Model, scene: Scene, call, *, eta=None, deta=None, t_start=0.0,
+          sample_times=None, max_impacts=None, audit=True) -> RunResult:
+    """The loop every driver shares: state of the active modes in, ``call`` the kernel, the
+    impact buffer grown (x4) and the run resumed while it returns CAPACITY, one RunResult out.
+
+    ``call(e, d, t, sample_times, samples, impacts, sticks, impacts_left, steps_left,
+    counters) -> status`` runs the kernel from (e, d) at t, updating them in place; the
+    counters (``kernels.records.COUNTER_NAMES``) are reset to their defaults before each call.
+    """
+    solver = scene.solver
+    act = model.active
+    e = np.ascontiguousarray((model.eta0 if eta is None else eta)[act], dtype=np.float64)
+    d = np.ascontiguousarray((model.deta0 if deta is None else deta)[act], dtype=np.float64)
+    times = (np.zeros(0) if sample_times is None
+             else np.ascontiguousarray(sample_times, dtype=np.float64))
+    samples = np.full((times.size, 2 * act.size), np.nan)
+    max_impacts = solver.max_impacts if max_impacts is None else int(max_impacts)
+    chunks, stick_chunks = [], []
+    defaults = np.array(rec.COUNTER_DEFAULTS)
+    counters = defaults.copy()
+    totals = dict.fromkeys(SUMMED_COUNTERS, 0.0)
+    k = 0
+    min_v = margin = math.inf
+    t = float(t_start)
+    capacity = max(1, min(INITIAL_IMPACT_CAPACITY, max_impacts))
+    while True:
+        buf = np.empty((capacity, rec.N_IMPACT_FIELDS))
+        stick_buf = np.empty((capacity, rec.N_STICK_FIELDS))
+        counters[:] = defaults
+        code = call(e, d, t, times[k:], samples[k:], buf, stick_buf,
+                    max_impacts - int(totals["impacts"]),
+                    solver.max_steps - int(totals["steps"] + totals["rejected_steps"]), counters)
+        c = dict(zip(rec.COUNTER_NAMES, counters))
+        chunks.append(buf[: int(c["recorded"])].copy())
+        stick_chunks.append(stick_buf[: int(c["sticks"])].copy())
+        for key in SUMMED_COUNTERS:
+            totals[key] += c[key]
+        k += int(c["samples"])
+        min_v = min(min_v, c["min_impact_velocity"])
+        margin = min(margin, c["grazing_margin"])
+        t = c["t_reached"]
+        if code != st.CAPACITY:
+            break
+        capacity = min(4 * capacity, 1 << 24)
+    eta_full = np.zeros(model.n_modes)
+    deta_full = np.zeros(model.n_modes)
+    eta_full[act] = e
+    deta_full[act] = d
+    damped_scene = scene.beam.damping != 0.0
+    return RunResult(
+        status=int(code), t_reached=t, impacts=np.concatenate(chunks, axis=0),
+        impacts_total=int(totals["impacts"]), sticks=np.concatenate(stick_chunks, axis=0),
+        samples=samples[:k], eta=eta_full, deta=deta_full, steps=int(totals["steps"]),
+        root_iterations=int(totals["root_iterations"]),
+        graze_iterations=int(totals["graze_iterations"]),
+        min_impact_velocity=min_v, grazing_margin=margin, energy_lost=totals["energy_lost"],
+        work_force=(totals["work_force"] if audit or not (model.forced or damped_scene)
+                    else math.nan),
+        energy_damped=totals["energy_damped"] if audit or not damped_scene else math.nan,
+        rejected_steps=int(totals["rejected_steps"]), energy_stored=c["energy_stored"],
+    )

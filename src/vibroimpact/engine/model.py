@@ -1,0 +1,111 @@
+"""Model building: a validated Scene becomes the arrays and constants every kernel takes.
+
+``prepare`` is the one place that reads a Scene for the kernels (once per scene): modal
+frequencies, shapes, forcing, the impact or contact law with all its parameters, and the
+held-beam or penalty-contact system.  The kernels never see a Scene.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import modal
+from ..kernels.impact import LAW_CODES, PENALTY
+from ..scene import Scene
+from .contact import contact_system
+from .held import StickSystem, stick_system
+
+@dataclass(frozen=True)
+class Model:
+    """Everything a kernel needs, for the modes that are actually simulated."""
+
+    n_modes: int                 # modes of the scene
+    active: np.ndarray           # indices (0-based) of the simulated modes
+    omega: np.ndarray
+    decay: np.ndarray            # zeta * omega
+    omega_d: np.ndarray          # omega * sqrt(1 - zeta^2)
+    phi_impact: np.ndarray
+    modal_force: np.ndarray      # phi_j(x_f) F
+    forcing_omega: float
+    forced: bool
+    law_code: int
+    restitution: float
+    collocation: np.ndarray      # (n, n) velocity map, or (0, 0) for the impulse law
+    unit_velocity: float         # U = sum phi_j(x_i)^2 (over all scene modes)
+    eta0: np.ndarray             # initial state, all scene modes
+    deta0: np.ndarray
+    stick: StickSystem           # the held beam (sticking phase), or the penalty contact phase
+    stiffness: float = 0.0       # penalty: K (0 for the other laws)
+    exponent: float = 1.0        # penalty: force K d^exponent (1: linear, 1.5: Hertz)
+    contact_damping: float = 0.0  # penalty: Hunt-Crossley factor (force K d^e (1 + c d'))
+
+    @property
+    def penalty(self) -> bool:
+        """A penalty contact phase instead of an impact map."""
+        return self.law_code == PENALTY
+
+    @property
+    def dropped(self):
+        """1-based numbers of the modes left out because nothing can excite them."""
+        mask = np.ones(self.n_modes, dtype=bool)
+        mask[self.active] = False
+        return (np.flatnonzero(mask) + 1).tolist()
+
+    def energy(self, eta, deta):
+        return modal.energy(eta, deta, self.omega)
+
+
+def initial_modal_state(scene: Scene):
+    """(eta0, deta0) for all scene modes: given modal arrays, or the exact sine-series map."""
+    n = scene.beam.modes
+    ini = scene.initial
+    eta0 = (np.array(ini.modal_displacement, dtype=np.float64) if ini.modal_displacement is not None
+            else modal.sine_series_to_modal(ini.displacement, n))
+    deta0 = (np.array(ini.modal_velocity, dtype=np.float64) if ini.modal_velocity is not None
+             else modal.sine_series_to_modal(ini.velocity, n))
+    return eta0, deta0
+
+
+def prepare(scene: Scene, reduce: bool = True) -> Model:
+    """Build the kernel arrays of a scene, dropping the modes nothing can excite.
+
+    ``reduce=False`` keeps every mode (the tests check that both give the same result).
+    """
+    n = scene.beam.modes
+    omega_all = modal.frequencies(n)
+    phi_i_all = modal.mode_shapes(scene.obstacle.x, n)
+    forcing = scene.forcing
+    forced = forcing.amplitude != 0.0 and forcing.omega > 0.0
+    force_all = modal.mode_shapes(forcing.x, n) * forcing.amplitude if forced else np.zeros(n)
+    eta0, deta0 = initial_modal_state(scene)
+    law = scene.obstacle.law
+    coupled = law == "collocation"
+    active = np.flatnonzero(modal.excitable_modes(phi_i_all, force_all, eta0, deta0,
+                                                  coupled or not reduce))
+    if active.size == 0:       # nothing moves and nothing can push: keep mode 1 for shape
+        active = np.array([0])
+    zeta = scene.beam.damping
+    omega = np.ascontiguousarray(omega_all[active])
+    phi_active = np.ascontiguousarray(phi_i_all[active])
+    force_active = np.ascontiguousarray(force_all[active])
+    colloc = (modal.collocation_matrix(scene.obstacle.points, scene.obstacle.x, n,
+                                       scene.obstacle.restitution)
+              if coupled else np.zeros((0, 0)))
+    return Model(
+        n_modes=n, active=active, omega=omega, decay=zeta * omega,
+        omega_d=omega * math.sqrt(1.0 - zeta * zeta),
+        phi_impact=phi_active, modal_force=force_active,
+        forcing_omega=float(forcing.omega), forced=bool(forced and np.any(force_all[active] != 0.0)),
+        law_code=LAW_CODES[law], restitution=float(scene.obstacle.restitution),
+        collocation=np.ascontiguousarray(colloc),
+        unit_velocity=math.fsum(phi_i_all**2),   # correctly rounded: N-independent for zero terms
+        eta0=eta0, deta0=deta0,
+        stick=(contact_system(phi_active, omega, zeta, force_active, scene.obstacle.stiffness)
+               if law == "penalty" else stick_system(phi_active, omega, zeta, force_active)),
+        stiffness=float(scene.obstacle.stiffness) if law == "penalty" else 0.0,
+        exponent=float(scene.obstacle.exponent),
+        contact_damping=float(scene.obstacle.contact_damping),
+    )
