@@ -8,6 +8,7 @@ methods stick, release and report chatter under the same rules (tested against
 
 import math
 
+from . import status as st
 from ._jit import inline_kernel, kernel
 from .flight import modal_energy
 
@@ -62,3 +63,15 @@ def project_to_stop(e, d, phi_i, unit_u, omega):
         e[j] -= phi_i[j] * gap / unit_u
         d[j] -= phi_i[j] * v / unit_u
     return before - modal_energy(e, d, omega)
+
+
+@inline_kernel
+def decision_status(decisions, sticks_written, stick_capacity):
+    """Status of a contact decision about to be taken (``decisions`` counts this one): CHATTER
+    after MAX_CONTACT_DECISIONS without progress, CAPACITY when the sticking buffer is full
+    (the driver returns and is resumed with a larger one), else OK."""
+    if decisions > MAX_CONTACT_DECISIONS:
+        return st.CHATTER
+    if sticks_written >= stick_capacity:
+        return st.CAPACITY
+    return st.OK
