@@ -22,6 +22,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 SWEEPS = ROOT / "sweeps"
 NOT_COMPARED = {"wall_time", "wall_time_median", "pid"}
+ATTRIBUTES_NOT_COMPARED = {"vibroimpact_version", "version", "fingerprint", "sweep_fingerprint"}
 
 MY_SWEEP = """\
 [beam]
@@ -138,6 +139,25 @@ def _same(a, b) -> bool:
     return bool(np.array_equal(a, b))
 
 
+def _attribute_diffs(a, b) -> list[str]:
+    """Attributes of the dataset and its variables that differ (version and fingerprints
+    aside: they hash the package version)."""
+    out = []
+    pairs = [("", a.attrs, b.attrs)] + [(f"{name}.", a[name].attrs, b[name].attrs)
+                                        for name in a.variables if name in b.variables]
+    for prefix, x, y in pairs:
+        for key in sorted(set(x) | set(y)):
+            if key in ATTRIBUTES_NOT_COMPARED:
+                continue
+            u, v = x.get(key), y.get(key)
+            same = (np.array_equal(np.asarray(u), np.asarray(v))
+                    if isinstance(u, np.ndarray) or isinstance(v, np.ndarray) else u == v)
+            if not same and not (isinstance(u, float) and isinstance(v, float)
+                                 and u != u and v != v):
+                out.append(f"@{prefix}{key}")
+    return out
+
+
 def compare(old: Path, new: Path) -> int:
     import xarray as xr
 
@@ -158,6 +178,7 @@ def compare(old: Path, new: Path) -> int:
                     diffs.append(f"{name} only in {'old' if name in a.variables else 'new'}")
                 elif not _same(a[name].values, b[name].values):
                     diffs.append(name)
+            diffs += _attribute_diffs(a, b)
             print(("DIFFER " if diffs else "same   ") + f"{rel}  ({len(names)} variables)"
                   + (": " + ", ".join(diffs) if diffs else ""))
             bad += bool(diffs)
