@@ -1,11 +1,12 @@
-"""Compiled kernels (numba, cache=True): the ``kernels`` layer of DESIGN.md.
+"""Compiled kernels (numba, cache=True): the lowest layer (docs/architecture.md).
 
-Numba's on-disk cache keys each compiled function on its own source file's timestamp only.
-A kernel that inlines helpers from another file (``exact.py`` inlines ``stick.py``,
-``integrate.py`` uses ``exact.py``) would keep a stale machine-code copy when only the
-helper's file changed -- with changed array layouts, out-of-bounds writes.  So on import the
-kernels' sources are hashed together and numba's cached code here is dropped when the hash
-differs from the one recorded with it.
+Numba's on-disk cache keys each compiled function on its own source file only.  A kernel
+that inlines helpers from another file (the drivers inline ``flight``, ``events``,
+``decisions``, ``records``) would keep a stale machine-code copy when only the helper's file
+changed -- with changed array layouts, out-of-bounds writes.  So on import the kernels'
+sources are hashed together, and numba's cached code for them is dropped wherever numba keeps
+it (the package's ``__pycache__``, ``NUMBA_CACHE_DIR``, or a user-wide folder: the folder is
+asked of numba's own cache locator) when the hash differs from the one recorded there.
 """
 
 import hashlib
@@ -14,29 +15,57 @@ from pathlib import Path
 STAMP = "kernel-sources.sha256"
 
 
-def invalidate_stale_cache(folder: Path = Path(__file__).parent) -> bool:
-    """Delete numba's cache files in ``folder/__pycache__`` if the ``*.py`` sources changed
-    since they were written; returns True if it deleted (or would have had to)."""
+def sources_digest(folder: Path) -> str:
+    """One hash of every ``*.py`` file in ``folder`` (names and contents)."""
     digest = hashlib.sha256()
     for source in sorted(folder.glob("*.py")):
         digest.update(source.name.encode())
         digest.update(source.read_bytes())
-    want = digest.hexdigest()
-    cache = folder / "__pycache__"
-    stamp = cache / STAMP
+    return digest.hexdigest()
+
+
+def cache_folders(folder: Path) -> set[Path]:
+    """The folders numba caches the functions of ``folder/*.py`` in: numba's own locator is
+    asked with a probe function that claims to live in each file."""
     try:
-        if stamp.read_text() == want:
-            return False
-    except OSError:
-        pass
-    try:
-        cache.mkdir(exist_ok=True)
-        for stale in list(cache.glob("*.nbi")) + list(cache.glob("*.nbc")):
-            stale.unlink(missing_ok=True)
-        stamp.write_text(want)
-    except OSError:
-        pass        # read-only install: numba keeps its cache elsewhere, and files never change
-    return True
+        from numba.core.caching import CompileResultCacheImpl
+    except ImportError:        # another numba layout: fall back to the in-tree cache
+        return {folder / "__pycache__"}
+    found = set()
+    for source in sorted(folder.glob("*.py")):
+        namespace = {}
+        exec(compile("def probe():\n    pass\n", str(source), "exec"), namespace)
+        try:
+            found.add(Path(CompileResultCacheImpl(namespace["probe"])._locator.get_cache_path()))
+        except (RuntimeError, AttributeError):
+            pass               # no writable cache location: numba will not cache these
+    return found
+
+
+def invalidate_stale_cache(folder: Path = Path(__file__).parent, caches=None) -> bool:
+    """Delete numba's cache files of ``folder``'s kernels in each of ``caches`` (default:
+    where numba keeps them) if the sources changed since the stamp there was written;
+    returns True if it deleted (or would have had to) anywhere."""
+    want = sources_digest(folder)
+    modules = {source.stem for source in folder.glob("*.py")}
+    dropped = False
+    for cache in sorted(cache_folders(folder) if caches is None else caches):
+        stamp = cache / STAMP
+        try:
+            if stamp.read_text() == want:
+                continue
+        except OSError:
+            pass
+        dropped = True
+        try:
+            cache.mkdir(parents=True, exist_ok=True)
+            for stale in list(cache.glob("*.nbi")) + list(cache.glob("*.nbc")):
+                if stale.name.split(".", 1)[0] in modules:
+                    stale.unlink(missing_ok=True)
+            stamp.write_text(want)
+        except OSError:
+            pass               # read-only: an installed package whose files never change
+    return dropped
 
 
 invalidate_stale_cache()
