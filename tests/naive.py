@@ -481,3 +481,42 @@ def naive_rank_one_eigenvalues(d, p, k, digits=60):
                 lo = mid
         roots.append(float((lo + hi) / 2))
     return np.array(roots)
+
+
+# ---------------------------------------------------------------------------
+# Contact rules (references for the helpers both drivers share: kernels/decisions.py)
+# ---------------------------------------------------------------------------
+
+def naive_project_to_stop(eta, deta, x_i):
+    """The nearest state on the stop at rest there: minimise |eta - eta0|^2 + |deta - deta0|^2
+    subject to w(x_i) = 1 and w_t(x_i) = 0, by solving the KKT system of each half.
+    Returns (eta, deta, energy removed)."""
+    n = len(eta)
+    p = phi(x_i, n)
+    out = []
+    for q0, target in ((np.asarray(eta, float), 1.0), (np.asarray(deta, float), 0.0)):
+        kkt = np.zeros((n + 1, n + 1))
+        kkt[:n, :n] = np.eye(n)
+        kkt[:n, n] = p
+        kkt[n, :n] = p
+        rhs = np.concatenate([q0, [target]])
+        out.append(np.linalg.solve(kkt, rhs)[:n])
+    omega = modes(n)
+    lost = naive_energy(eta, deta, omega) - naive_energy(out[0], out[1], omega)
+    return out[0], out[1], lost
+
+
+def naive_bounce_accumulation(t_last, interval_last, R):
+    """Where a ball bouncing under constant acceleration comes to rest: each flight lasts R
+    times the one before, so add the remaining flights one by one."""
+    t, d = t_last, interval_last
+    while d > 1e-300:
+        d *= R
+        t += d
+    return t
+
+
+def naive_bounce_height(v, acceleration):
+    """Height above the stop reached by a bounce leaving it at speed v under a constant
+    acceleration back towards it."""
+    return v * v / (2.0 * abs(acceleration))

@@ -17,6 +17,9 @@ from vibroimpact.convergence import (convergence_table, next_distinct, parse_mod
 from vibroimpact.engine import prepare
 from vibroimpact.scene import scene_from_dict, with_value
 
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+from naive import naive_simulate  # noqa: E402
+
 SWEEPS = pathlib.Path(__file__).resolve().parents[1] / "sweeps"
 FREE = SWEEPS / "free_vibration.toml"
 FORCED = SWEEPS / "forced_resonance.toml"
@@ -82,24 +85,30 @@ def test_first_impact_energy_loss_shrinks_with_modes_as_one_over_U():
     assert np.all(np.diff(ds["energy_loss_mean"].values[::2]) < 0)
 
 
-def test_even_modes_at_midspan_change_nothing():
-    """x_i = x_f = 0.5: even modes cannot be excited and are dropped, so N = 2k and 2k - 1 are
-    the same model; each N is compared with the next N that simulates more modes."""
-    ds = vi.run_convergence(vi.load_scene(FORCED), "1..10", t_end=2.0)
-    for name in ("impacts", "unit_velocity", "modes_simulated"):
-        np.testing.assert_array_equal(ds[name].values[0::2], ds[name].values[1::2])
-    for name in ("impact_time", "velocity_before", "energy_loss", "strobe_w", "strobe_v"):
-        np.testing.assert_array_equal(ds[name].values[0::2], ds[name].values[1::2])
-    assert list(ds["compared_with"].values) == [3, 3, 5, 5, 7, 7, 9, 9, -1, -1]
+def test_each_modal_truncation_against_an_independent_full_model():
+    """x_i = x_f = 0.5: even modes cannot be excited and the engine drops them; the naive
+    reference (DOP853, every mode kept) must give the same impacts for every N, so N = 2k
+    impacts like N = 2k - 1 for a reason the engine does not decide.  Each N is compared
+    with the next N that simulates more modes."""
+    modes = range(1, 7)
+    ds = vi.run_convergence(vi.load_scene(FORCED), list(modes), t_end=2.0)
+    for i, n in enumerate(modes):
+        ref = naive_simulate(n, 0.5, R=1.0, F=72.0, x_f=0.5, Omega=math.pi**2, t_end=2.0,
+                             rtol=1e-12, atol=1e-12)
+        assert int(ds["impacts"].values[i]) == ref["impact_time"].size, n
+        first = ds["impact_time"].values[i]          # the first k, k the smallest count
+        np.testing.assert_allclose(first, ref["impact_time"][:first.size], rtol=0, atol=1e-8)
+        assert int(ds["modes_simulated"].values[i]) == (n + 1) // 2
+    assert list(ds["compared_with"].values) == [3, 3, 5, 5, -1, -1]
     assert list(ds["agrees_with_next"].values[-2:]) == [-1, -1]
 
 
-def test_even_modes_bit_identical_up_to_32():
+def test_unit_velocity_against_closed_form_up_to_32_modes():
+    """U(N) at midspan, N = 1..32, against the closed form (2 per odd mode)."""
     scene = vi.load_scene(FORCED)
-    for k in range(1, 17):
-        a = prepare(with_value(scene, "beam.modes", 2 * k - 1))
-        b = prepare(with_value(scene, "beam.modes", 2 * k))
-        assert a.unit_velocity == b.unit_velocity, (2 * k - 1, 2 * k)
+    for n in range(1, 33):
+        got = prepare(with_value(scene, "beam.modes", n)).unit_velocity
+        assert got == pytest.approx(_unit_velocity(n, 0.5), rel=4e-15, abs=0), n
 
 
 def _forced_strobe(n, amp, omega, times):

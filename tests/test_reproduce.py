@@ -25,24 +25,9 @@ from vibroimpact import modal
 from vibroimpact.cli import main
 from vibroimpact.reproduce import (FIGURES, QUICK_T_END, SCENES, check_names, compare_runs,
                                    default_sweeps_dir, reproduce)
-from vibroimpact.scene import scene_from_dict
 
 PNG = b"\x89PNG\r\n\x1a\n"
 PAPER_DIR = default_sweeps_dir()
-
-
-def _penalty_available():
-    try:
-        scene = scene_from_dict({"obstacle": {"law": "penalty"}, "initial": {"displacement": [-1.01]},
-                                 "solver": {"method": "exact", "t_end": 0.5}})
-        vi.simulate(scene)
-    except Exception:  # noqa: BLE001 - any failure means: not there yet
-        return False
-    return True
-
-
-needs_penalty = pytest.mark.skipif(not _penalty_available(),
-                                   reason="obstacle.law = 'penalty' cannot be simulated yet")
 
 
 def _open(path):
@@ -239,7 +224,6 @@ def test_fig12_dataset_energies(collocation_run):
 # --------------------------------------------------------------------------- Figs. 9-11
 
 
-@needs_penalty
 def test_impulse_and_penalty_agree(tmp_path):
     written = reproduce(["fig9", "fig10", "fig11"], tmp_path, quick=True, dpi=50)
     for k in (9, 10, 11):
@@ -265,7 +249,6 @@ def test_impulse_and_penalty_agree(tmp_path):
                                    np.abs(pen.velocity_before.values) / math.sqrt(k_u), rtol=1e-2)
 
 
-@needs_penalty
 def test_impulse_and_penalty_agree_at_the_full_horizon():
     """Measured over the figures' horizons (t = 10 free, 5 forced): the per-contact time
     shifts add up (|dt| 2.7e-5 / 2.0e-5) and the velocities differ by 2e-4 / 9e-4 relative."""

@@ -143,3 +143,21 @@ def test_an_ordinary_impact_is_never_taken_for_contact():
     np.testing.assert_allclose(ds.velocity_after.values, -0.8 * ds.velocity_before.values,
                                rtol=1e-12, atol=1e-12)
     assert np.all(ds.velocity_before.values[late] > 20)
+
+
+@pytest.mark.parametrize("method", ["exact", "dopri5"])
+def test_a_run_resumed_on_the_stop_reports_a_finite_stick_start(method):
+    """Regression: a run that starts held on the stop (a sweep's continuation hand-over, or
+    any resumed run) has one impact before sticking and no bounce sequence to extrapolate;
+    it reported stick_start = inf.  It starts sticking where it starts, and releases where
+    the uninterrupted run does."""
+    scene = with_value(push_scene(t_end=4.0), "solver.rtol", 1e-10)
+    scene = with_value(with_value(scene, "solver.atol", 1e-10), "solver.method", method)
+    model = prepare(scene)
+    whole = run(model, scene, 4.0)
+    first = run(model, scene, 1.5)
+    assert first.sticks[0, 0] < 1.5 < whole.sticks[0, 1]        # split while held
+    resumed = run(model, scene, 4.0, eta=first.eta, deta=first.deta, t_start=1.5)
+    assert resumed.sticks[0, 0] == pytest.approx(1.5, abs=1e-9)
+    assert resumed.sticks[0, 1] == pytest.approx(whole.sticks[0, 1], abs=1e-6)
+    assert np.all(np.isfinite(resumed.sticks))

@@ -6,8 +6,9 @@ one or two repeats) so the file runs in seconds once the kernels are compiled.
 
 from __future__ import annotations
 
-import importlib.util
 import math
+import os
+import sys
 
 import numpy as np
 import pytest
@@ -18,11 +19,13 @@ from vibroimpact.cli import main
 from vibroimpact.kernels import status as st
 from vibroimpact.plot import plot_dataset
 from vibroimpact.sweep import impact_errors, load_sweep, run_sweep, sweep_from_dict
+import vibroimpact as vi
+from vibroimpact.scene import scene_from_dict, with_value
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from naive import naive_simulate  # noqa: E402
 
 PNG = b"\x89PNG\r\n\x1a\n"
-HAVE_INTEGRATORS = importlib.util.find_spec("vibroimpact.engine.integrators") is not None
-needs_integrators = pytest.mark.skipif(
-    not HAVE_INTEGRATORS, reason="vibroimpact.integrators (rk4/dopri5) is not in this checkout yet")
 
 FORCED = """\
 [beam]
@@ -185,8 +188,12 @@ def test_exact_against_itself_and_scan_over_a_grazing_impact(tmp_path):
     ex = ds.sel({"method": "exact"}).isel(law=0, modes=0)
     assert int(ex.impacts[0]) >= 1 and int(ex.status[1]) == sw.NO_SETTING
     for name in ("error", "impact_time_error", "missed_impacts", "energy_error", "state_error"):
-        assert float(ex[name][0]) == 0.0, name
         assert np.isnan(ex[name][1])                    # exact has no rung 1
+    # the reference every error is measured against: exact's impact against the closed form
+    # of the one-mode swing w(x_i, t) = -1.000001 cos(pi^2 t), up through w = 1
+    ref = vi.simulate(scene_from_dict(tomllib.loads(GRAZING)))
+    t_star = math.acos(-1.0 / 1.000001) / math.pi**2
+    assert ref.sizes["impact"] == 1 and abs(float(ref.impact_time[0]) - t_star) < 1e-13
     scan = ds.sel({"method": "scan"}).isel(law=0, modes=0)
     assert np.all(scan.status.values == st.OK)
     assert float(scan.missed_impacts[0]) > 0            # dt = 0.01 steps over the graze
@@ -207,7 +214,6 @@ def test_exact_against_itself_and_scan_over_a_grazing_impact(tmp_path):
     assert fig.read_bytes()[:8] == PNG
 
 
-@needs_integrators
 def test_dopri5_impact_time_error_falls_with_rtol(tmp_path):
     spec = spec_of(LADDERS)
     ds = run_sweep(spec)
@@ -218,13 +224,20 @@ def test_dopri5_impact_time_error_falls_with_rtol(tmp_path):
     assert np.all(d.missed_impacts.values == 0)
     assert np.all(d.rejected_steps.values >= 0) and d.steps.values[2] > d.steps.values[0]
     assert float(d.energy_error[2]) < float(d.energy_error[0])
-    ex = ds.sel({"method": "exact"}).isel(law=0, modes=0, setting=0)
-    assert float(ex.impact_time_error) == 0.0 and float(ex.energy_error) == 0.0
+    # the recorded errors are what an independent reference (DOP853 at 1e-13) also finds
+    reference = naive_simulate(2, 0.5, R=1.0, F=72.0, x_f=0.5, Omega=9.869604401089358,
+                               t_end=0.6, rtol=1e-13, atol=1e-13)["impact_time"]
+    base = scene_from_dict(tomllib.loads(FORCED))
+    for rung, rtol in enumerate((1e-4, 1e-7, 1e-10)):
+        scene = with_value(with_value(base, "solver.atol", 1e-14), "solver.rtol", rtol)
+        got = vi.simulate(with_value(scene, "solver.method", "dopri5")).impact_time.values
+        assert got.size == reference.size
+        independent = float(np.max(np.abs(got - reference)))
+        assert abs(err[rung] - independent) <= 1e-13 + 1e-6 * independent, rtol
     path = plot_dataset(ds, tmp_path / "wp.png", dpi=40)
     assert open(path, "rb").read(8) == PNG
 
 
-@needs_integrators
 def test_fig13_plot_with_laws_and_methods(tmp_path):
     spec = spec_of('[sweep]\nlaws = ["impulse", "penalty"]\nmethods = ["exact", "dopri5"]\n'
                    'modes = [1, 2]\nrepeats = 1\nerror_samples = 20\n'

@@ -46,9 +46,11 @@ def accumulation_point(t, t1, t2, restitution):
     reported stick start is the Zeno point t1 + d1 R / (1 - R), d1 = t1 - t2: at the
     accumulation the acceleration is constant over the bounces, so each interval is R times
     the last (the measured ratio of the last, barely resolved bounces is noisier than R).
+    With fewer than two impacts (t2 = -inf: a run that starts on the stop) there is no
+    sequence to extrapolate.
     """
     d1 = t1 - t2
-    if not (d1 > 0.0 and t - t1 <= d1 and 0.0 < restitution < 1.0):
+    if not (0.0 < d1 < math.inf and t - t1 <= d1 and 0.0 < restitution < 1.0):
         return t
     return max(t, t1 + d1 * restitution / (1.0 - restitution))
 
