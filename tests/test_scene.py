@@ -19,8 +19,6 @@ from hypothesis import strategies as st
 
 from vibroimpact import scene as sc
 from vibroimpact.scene import (
-    IMPLEMENTED_LAWS,
-    IMPLEMENTED_METHODS,
     LAWS,
     METHODS,
     Beam,
@@ -102,8 +100,6 @@ def write(tmp_path, text, name="scene.toml"):
 def test_constants_are_the_contract():
     assert LAWS == ("impulse", "collocation", "penalty")
     assert METHODS == ("exact", "rk4", "dopri5", "scan")
-    assert isinstance(IMPLEMENTED_LAWS, set) and IMPLEMENTED_LAWS <= set(LAWS)
-    assert isinstance(IMPLEMENTED_METHODS, set) and IMPLEMENTED_METHODS <= set(METHODS)
 
 
 def test_defaults_match_design():
@@ -359,36 +355,10 @@ def test_numpy_scalars_are_cleaned():
 # --------------------------------------------------------------------------- laws and methods
 
 
-def test_known_but_unimplemented_law(monkeypatch):
-    monkeypatch.setattr(sc, "IMPLEMENTED_LAWS", {"impulse", "collocation"})
-    with raises("obstacle.law = 'penalty': not implemented in this version",
-                "(available: collocation, impulse)"):
-        Obstacle(law="penalty")
-
-
-def test_known_but_unimplemented_method(monkeypatch):
-    monkeypatch.setattr(sc, "IMPLEMENTED_METHODS", {"exact"})
-    with raises("solver.method = 'rk4': not implemented in this version (available: exact)"):
-        with_value(Scene(), "solver.method", "rk4")
-
-
-def test_implemented_sets_are_read_at_validation_time(monkeypatch):
-    monkeypatch.setattr(sc, "IMPLEMENTED_LAWS", {"impulse"})
-    with raises("not implemented"):
-        scene_from_dict({"obstacle": {"law": "penalty", "stiffness": 1e8}})
-    monkeypatch.setattr(sc, "IMPLEMENTED_LAWS", {"impulse", "penalty"})
+def test_every_law_runs_with_an_integrator():
     s = scene_from_dict({"obstacle": {"law": "penalty", "stiffness": 1e8},
                          "solver": {"method": "rk4", "dt": 1e-5}})
     assert s.obstacle.law == "penalty" and s.solver.method == "rk4"
-
-
-def test_implemented_set_mutated_in_place():
-    IMPLEMENTED_METHODS.discard("scan")
-    try:
-        with raises("not implemented"):
-            Solver(method="scan", dt=0.1)
-    finally:
-        IMPLEMENTED_METHODS.add("scan")
     assert Solver(method="scan", dt=0.1).method == "scan"
 
 

@@ -17,6 +17,7 @@ from vibroimpact import __version__
 from vibroimpact import scene as sc
 from vibroimpact import sweep as sw
 from vibroimpact.kernels import status as st
+from vibroimpact.sweep import checkpoints, kinds, points
 from vibroimpact.scene import scene_from_dict
 from vibroimpact.sweep import (
     checkpoint_dir_for,
@@ -291,7 +292,7 @@ def test_failing_point_is_isolated(monkeypatch, small_spec, small_ds):
             raise RuntimeError("boom at this point")
         return real(scene, *args, **kwargs)
 
-    monkeypatch.setattr(sw, "simulate_point", flaky)
+    monkeypatch.setattr(points, "simulate_point", flaky)
     ds = run_sweep(small_spec, jobs=1)
     assert int(ds.status[3]) == sw.ERROR
     assert "boom at this point" in str(ds.message.values[3])
@@ -302,7 +303,7 @@ def test_failing_point_is_isolated(monkeypatch, small_spec, small_ds):
 
 
 def test_nan_point_is_recorded_as_nonfinite(monkeypatch, small_spec):
-    real = sw.run_model
+    real = points.run_model
     target = small_spec.axes[0].values[1]
 
     def poisoned(model, scene, *args, **kwargs):
@@ -311,7 +312,7 @@ def test_nan_point_is_recorded_as_nonfinite(monkeypatch, small_spec):
             res.samples[2:] = np.nan
         return res
 
-    monkeypatch.setattr(sw, "run_model", poisoned)
+    monkeypatch.setattr(points, "run_model", poisoned)
     ds = run_sweep(small_spec, jobs=1)
     assert str(ds.status.attrs["flag_meanings"].split()[list(ds.status.attrs["flag_values"]).index(int(ds.status[1]))]) == "nonfinite"
     assert int(ds.orbit_period[1]) == 0
@@ -414,15 +415,18 @@ def test_resume_reuses_checkpoints(tmp_path, small_spec, small_ds):
     os.remove(parts / files[1])                          # as if killed before chunk 1 finished
     (parts / ".tmp-partial").write_bytes(b"half a chunk")  # a write the kill interrupted
     calls = []
-    real = sw._bifurcation_chunk
+    bifurcation = kinds.SWEEP_KINDS["bifurcation"]
+    real = bifurcation.compute
 
-    def counting(core, pieces):
+    def counting(spec, n_modes, pieces):
         calls.append(pieces)
-        return real(core, pieces)
+        return real(spec, n_modes, pieces)
 
+    import dataclasses
     import unittest.mock
 
-    with unittest.mock.patch.object(sw, "_bifurcation_chunk", counting):
+    with unittest.mock.patch.dict(kinds.SWEEP_KINDS,
+                                  bifurcation=dataclasses.replace(bifurcation, compute=counting)):
         ds = run_sweep(small_spec, checkpoint_dir=parts, resume=True)
     assert len(calls) == 1                               # only the missing chunk ran
     assert not (parts / ".tmp-partial").exists()
@@ -438,7 +442,7 @@ def test_resume_refuses_a_different_sweep(tmp_path, small_spec, monkeypatch):
     edited = make_spec(SMALL.replace("record_periods = 10", "record_periods = 10  # edited"))
     with pytest.raises(ValueError, match="different sweep.*sweep file or its base scene changed"):
         run_sweep(edited, checkpoint_dir=parts, resume=True)
-    monkeypatch.setattr(sw, "__version__", "99.0")
+    monkeypatch.setattr(checkpoints, "__version__", "99.0")
     with pytest.raises(ValueError, match=r"vibroimpact version differs \(0\.1\.0 != 99\.0\)|version differs"):
         run_sweep(small_spec, checkpoint_dir=parts, resume=True)
 
@@ -469,7 +473,7 @@ def test_missing_dask_is_a_clear_error(monkeypatch, small_spec):
 # --------------------------------------------------------------------------- timing
 
 
-def test_timing_sweep(monkeypatch):
+def test_timing_sweep():
     spec = make_spec('kind = "timing"\n[sweep]\nlaws = ["impulse", "penalty"]\nmodes = [1, 3]\n'
                      'repeats = 2\nerror_samples = 50\n',
                      scene=SCENE.replace("[forcing]", "[solver]\nt_end = 1.0\n\n[forcing]"))
@@ -490,12 +494,11 @@ def test_timing_sweep(monkeypatch):
     assert np.all(ds.status.values == st.OK)
     assert "method rk4" in ds.attrs["skipped"]
     # with a base-scene dt the fixed-step methods are runnable, and join the default
-    monkeypatch.setattr(sc, "IMPLEMENTED_METHODS", sc.IMPLEMENTED_METHODS - {"scan"})
     spec2 = make_spec('kind = "timing"\n[sweep]\nlaws = ["impulse"]\nmodes = [1]\nrepeats = 1\n',
                       scene=SCENE + "\n[solver]\ndt = 1e-3\n")
-    assert spec2.axes[1].values == ("exact", "rk4", "dopri5")
+    assert spec2.axes[1].values == ("exact", "rk4", "dopri5", "scan")
     # ... unless a law makes them unstable: rk4 at dt = 1e-3 with the penalty law, K = 1e12
     spec3 = make_spec('kind = "timing"\n[sweep]\nlaws = ["impulse", "penalty"]\nmodes = [1]\n',
                       scene=SCENE + "\n[solver]\ndt = 1e-3\n")
-    assert spec3.axes[1].values == ("exact", "dopri5")
+    assert spec3.axes[1].values == ("exact", "dopri5", "scan")     # scan: closed form, no limit
     assert any(s.startswith("method rk4 (cannot run") and "stability" in s for s in spec3.skipped)

@@ -89,12 +89,12 @@ def test_ladders_parse_into_the_setting_dimension():
     assert s["scan"].key == "dt" and s["scan"].values == (1e-2, 1e-3)
     assert s["dopri5"].key == "rtol" and dict(s["dopri5"].fixed) == {"atol": 1e-14}
     assert "exact" not in s
-    sc = sw._timing_scene(spec, "impulse", 2, "dopri5", 2)
+    sc = sw.timing_scene(spec, "impulse", 2, "dopri5", 2)
     assert sc.solver.rtol == 1e-10 and sc.solver.atol == 1e-14 and sc.solver.method == "dopri5"
-    assert sw._timing_scene(spec, "impulse", 2, "scan", 1).solver.dt == 1e-3
+    assert sw.timing_scene(spec, "impulse", 2, "scan", 1).solver.dt == 1e-3
     # without ladders: one setting; scalar overrides still apply
     one = spec_of('[sweep]\nmethods = ["exact", "scan"]\n[sweep.settings]\nscan = { dt = 1e-3 }\n')
-    assert one.n_settings == 1 and sw._timing_scene(one, "impulse", 2, "scan").solver.dt == 1e-3
+    assert one.n_settings == 1 and sw.timing_scene(one, "impulse", 2, "scan").solver.dt == 1e-3
 
 
 BAD = [

@@ -18,14 +18,12 @@ from __future__ import annotations
 
 import math
 import os
-from typing import TYPE_CHECKING
 
 import numpy as np
+import xarray as xr
 
 from . import modal
-
-if TYPE_CHECKING:                    # xarray is imported where it is used (import cost)
-    import xarray as xr
+from .io import read_netcdf
 
 __all__ = ["open_results", "result_kind", "orbit_labels", "impact_map", "displacement_field",
            "TWO_PI"]
@@ -43,10 +41,6 @@ _TITLES = {
 }
 
 
-def _one_line(exc) -> str:
-    return " ".join(part.strip() for part in str(exc).splitlines() if part.strip())
-
-
 # --------------------------------------------------------------------------- opening
 
 
@@ -59,20 +53,8 @@ def open_results(path: str | os.PathLike[str]) -> xr.Dataset:
     not one of ours: a vibroimpact dataset has the attribute ``vibroimpact_version`` or a
     ``title`` starting with ``"vibroimpact"``.
     """
-    import xarray as xr
-
     name = os.fspath(path)
-    if not os.path.exists(name):
-        raise FileNotFoundError(f"{name}: file not found")
-    if os.path.isdir(name):
-        raise ValueError(f"{name}: is a directory, expected a netCDF file written by vibroimpact")
-    try:
-        ds = xr.open_dataset(name)
-        with ds:
-            ds = ds.load()
-    except Exception as err:  # noqa: BLE001 - only reading the file is inside
-        raise ValueError(f"{name}: cannot open as netCDF ({type(err).__name__}: "
-                         f"{_one_line(err)})") from None
+    ds = read_netcdf(name)
     if "vibroimpact_version" not in ds.attrs and not str(ds.attrs.get("title", "")).startswith("vibroimpact"):
         raise ValueError(f"{name}: not a vibroimpact dataset (no 'vibroimpact_version' attribute "
                          "and no 'vibroimpact ...' title; expected a file written by "
@@ -116,8 +98,6 @@ def orbit_labels(ds: xr.Dataset) -> xr.DataArray:
     function always returns ``"p/n"`` (so ``"1/1"`` is the period-one orbit with one impact
     per period).
     """
-    import xarray as xr
-
     _require(ds, ("bifurcation",), "orbit_labels")
     if "orbit_period" in ds:
         p = np.asarray(ds["orbit_period"].values).astype(np.int64)
@@ -173,8 +153,6 @@ def impact_map(ds: xr.Dataset) -> xr.Dataset:
     unforced scene (``forcing_amplitude == 0`` or ``forcing_omega == 0``) has no forcing
     phase: ``ValueError``.
     """
-    import xarray as xr
-
     _require(ds, ("simulation",), "impact_map")
     omega = float(ds.attrs.get("forcing_omega", 0.0))
     amplitude = float(ds.attrs.get("forcing_amplitude", 0.0))
@@ -205,8 +183,6 @@ def impact_map(ds: xr.Dataset) -> xr.Dataset:
 
 def _modal_array(data, velocity: bool, variable: str | None):
     """(DataArray over ..., mode) of modal coordinates and the mode numbers."""
-    import xarray as xr
-
     if isinstance(data, xr.Dataset):
         if variable is None:
             if velocity:
@@ -265,8 +241,6 @@ def displacement_field(data, x, *, velocity: bool = False, variable: str | None 
 
     Returns a DataArray with the dimensions of the modal data, ``mode`` replaced by ``x``.
     """
-    import xarray as xr
-
     arr, modes = _modal_array(data, velocity, variable)
     xs = np.asarray(x, dtype=np.float64)
     scalar = xs.ndim == 0

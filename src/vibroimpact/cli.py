@@ -166,24 +166,8 @@ def _sweep(args):
     return 0
 
 
-def _open_dataset(path):
-    """Open and load a netCDF file; anything the netCDF/HDF5 layer raises is a user error.
-
-    A damaged file fails as OSError, ValueError, RuntimeError or even AttributeError
-    ("NetCDF: Can't open HDF5 attribute") depending on where the damage is.
-    """
-    import xarray as xr
-
-    try:
-        ds = xr.open_dataset(path)
-        with ds:
-            return ds.load()
-    except Exception as err:  # noqa: BLE001 - only reading the file is inside
-        raise ValueError(f"{path}: cannot open as netCDF ({type(err).__name__}: "
-                         f"{_one_line(err)})") from None
-
-
 def _plot(args):
+    from .io import read_netcdf
     from .plot import plot_dataset
 
     if not os.path.exists(args.dataset):
@@ -193,7 +177,7 @@ def _plot(args):
     if ext not in (".png", ".pdf", ".svg", ".jpg", ".jpeg"):
         raise ValueError(f"-o {args.output}: unknown figure format {ext or '(none)'!r} "
                          "(use .png, .pdf, .svg or .jpg)")
-    plot_dataset(_open_dataset(args.dataset), args.output)
+    plot_dataset(read_netcdf(args.dataset), args.output)
     if not args.quiet:
         print(f"wrote {args.output}")
     return 0
@@ -245,8 +229,8 @@ def _add_convergence_parser(sub):
 
 def _cmd_convergence(args):
     from .convergence import (convergence_scenes, convergence_table, parse_modes,
-                              plot_convergence, run_convergence, validate_tol,
-                              write_convergence)
+                              run_convergence, validate_tol, write_convergence)
+    from .plot import plot_convergence
     from .scene import load_scene
 
     modes = parse_modes(args.modes)
@@ -285,11 +269,6 @@ def _cmd_convergence(args):
     return 0
 
 
-def _one_line(exc):
-    """A user error's message on one line (some library messages, e.g. xarray's, span several)."""
-    return " ".join(part.strip() for part in str(exc).splitlines() if part.strip())
-
-
 def main(argv=None):
     parser = _build_parser()
     args = parser.parse_args(argv)
@@ -304,7 +283,9 @@ def main(argv=None):
         return {"simulate": _simulate, "sweep": _sweep, "plot": _plot, "reproduce": _cmd_reproduce,
                 "convergence": _cmd_convergence}[args.command](args)
     except (ValueError, OSError) as exc:
-        print(f"vibroimpact: error: {_one_line(exc)}", file=sys.stderr)
+        from .io import one_line
+
+        print(f"vibroimpact: error: {one_line(exc)}", file=sys.stderr)
         return EXIT_USAGE
 
 

@@ -41,21 +41,23 @@ the engine, so N = 2k and 2k - 1 give identical results there.
 from __future__ import annotations
 
 import math
-import os
 import re
-from typing import TYPE_CHECKING
 
+import joblib
 import numpy as np
+import xarray as xr
 
 from . import modal
 from ._version import __version__
+from .engine import simulate
+from .engine.dataset import scene_attributes
+from .io import cf_variable as var
+from .io import write_netcdf
+from .parallel import one_thread
 from .scene import MAX_MODES, Scene, with_value
 
-if TYPE_CHECKING:                    # xarray is imported where it is used (import cost)
-    import xarray as xr
-
 __all__ = ["parse_modes", "convergence_scenes", "run_convergence", "suggest_modes",
-           "convergence_table", "plot_convergence", "write_convergence", "ENERGY_FLOOR"]
+           "convergence_table", "write_convergence", "ENERGY_FLOOR"]
 
 ENERGY_FLOOR = 1e-9
 """Energy-loss changes are relative to max(largest loss, ENERGY_FLOOR * largest energy)."""
@@ -158,14 +160,9 @@ def _strobe_dt(scene: Scene):
 
 def _one(scene: Scene) -> dict:
     """Simulate one N; only plain arrays come back (cheap to send between processes)."""
-    from .engine import simulate
-
     try:
-        old = _pin_threads()
-        try:
+        with one_thread():
             ds = simulate(scene)
-        finally:
-            _restore_threads(old)
     except Exception as exc:  # one bad N never stops the study
         return dict(status="error", message=f"{type(exc).__name__}: {exc}", impacts=np.zeros((0, 5)),
                     strobe=np.zeros((0, 3)), unit_velocity=math.nan, simulated=0, t_reached=math.nan)
@@ -186,29 +183,9 @@ def _one(scene: Scene) -> dict:
                 simulated=int(np.sum(ds["mode_simulated"].values)), t_reached=float(a["t_reached"]))
 
 
-def _pin_threads():
-    try:
-        import numba
-
-        old = numba.get_num_threads()
-        numba.set_num_threads(1)
-        return old
-    except Exception:  # pragma: no cover
-        return None
-
-
-def _restore_threads(old):
-    if old is not None:
-        import numba
-
-        numba.set_num_threads(old)
-
-
 def _run_all(scenes, jobs: int):
     if jobs == 1 or len(scenes) == 1:
         return [_one(s) for s in scenes]
-    import joblib
-
     # the largest N first (most expensive), results put back in order
     order = sorted(range(len(scenes)), key=lambda i: -scenes[i].beam.modes)
     with joblib.parallel_config(backend="loky", inner_max_num_threads=1):
@@ -305,10 +282,6 @@ def run_convergence(scene: Scene, modes, *, tol: float = 1e-3, t_end: float | No
 
 
 def _dataset(scene: Scene, modes, tol: float, results) -> xr.Dataset:
-    import xarray as xr
-
-    from .engine.dataset import scene_attributes
-
     nm = len(modes)
     counts = np.array([r["impacts"].shape[0] for r in results], dtype=np.int64)
     ok = np.array([r["status"] == "ok" for r in results])
@@ -346,9 +319,6 @@ def _dataset(scene: Scene, modes, tol: float, results) -> xr.Dataset:
     loss = imp[:, :, 2] - imp[:, :, 3]
     forced = _forced(scene)
     mean_loss = loss.mean(axis=1) if k else np.full(nm, np.nan)
-
-    def var(dims, data, long_name, units="1", **extra):
-        return xr.Variable(dims, data, {"long_name": long_name, "units": units, **extra})
 
     mi = ("modes", "impact")
     data = {
@@ -473,72 +443,4 @@ def convergence_table(ds: xr.Dataset) -> str:
 
 def write_convergence(ds: xr.Dataset, path) -> str:
     """Write the convergence Dataset as netCDF4, atomically."""
-    from .io import write_netcdf
-
     return write_netcdf(ds, path)
-
-
-def _title(ds: xr.Dataset) -> str:
-    a = ds.attrs
-    parts = [f"law {a.get('obstacle_law')}", f"x_i = {a.get('obstacle_x'):g}"]
-    if a.get("obstacle_law") in ("impulse", "collocation"):
-        parts.append(f"R = {a.get('obstacle_restitution'):g}")
-    elif a.get("obstacle_law") == "penalty":
-        parts.append(f"K = {a.get('obstacle_stiffness'):g}")
-    if a.get("forced"):
-        parts.append(f"F = {a.get('forcing_amplitude'):g} at x_f = {a.get('forcing_x'):g}, "
-                     f"Ω = {a.get('forcing_omega'):.6g}")
-    else:
-        parts.append("unforced")
-    if a.get("beam_damping"):
-        parts.append(f"ζ = {a.get('beam_damping'):g}")
-    parts.append(f"t_end = {a.get('t_end'):g}")
-    verdict = (f"suggested N = {a['suggested_modes']}" if a.get("converged")
-               else "not converged in range")
-    return "Modal convergence: " + ", ".join(parts) + f"\n{verdict} (tol {a.get('tol'):g})"
-
-
-def plot_convergence(ds: xr.Dataset, path, dpi: int = 130) -> str:
-    """Energy loss per impact (first impact, mean over the compared ones) and U against N."""
-    from .io import atomic_write
-    from .plot import pyplot
-
-    plt = pyplot()
-    n = ds["modes"].values
-    fig, (ax, axc) = plt.subplots(2, 1, figsize=(8, 7.5), sharex=True,
-                                  gridspec_kw={"height_ratios": [3, 2]})
-    if ds.sizes["impact"]:
-        ax.plot(n, ds["energy_loss"].values[:, 0], "o-", color="#d62728", label="energy loss, first impact")
-        ax.plot(n, ds["energy_loss_mean"].values, "s--", color="#ff7f0e",
-                label=f"mean energy loss over the first {ds.sizes['impact']} impacts")
-    ax.set_ylabel("energy loss per impact ΔE")
-    ax.grid(True, alpha=0.3)
-    ax2 = ax.twinx()
-    ax2.plot(n, ds["unit_velocity"].values, "^:", color="#1f77b4", label="U = Σ φ_j(x_i)²")
-    ax2.set_ylabel("U = Σ φ_j(x_i)²", color="#1f77b4")
-    h1, l1 = ax.get_legend_handles_labels()
-    h2, l2 = ax2.get_legend_handles_labels()
-    ax.legend(h1 + h2, l1 + l2, loc="best", fontsize=8)
-    for name, style, label in (("change_impact_time", "o-", "impact time (abs.)"),
-                               ("change_velocity", "s-", "impact velocity (rel.)"),
-                               ("change_energy_loss", "^-", "energy loss (rel.)"),
-                               ("change_strobe", "d-", "strobe state (rel.)")):
-        y = np.asarray(ds[name].values, dtype=float)
-        y = np.where(y > 0, y, np.nan)
-        if np.any(np.isfinite(y)):
-            axc.semilogy(n, y, style, label=label, ms=4)
-    axc.axhline(ds.attrs["tol"], color="k", lw=0.8, ls="--", label=f"tol {ds.attrs['tol']:g}")
-    if ds.attrs.get("converged"):
-        axc.axvline(ds.attrs["suggested_modes"], color="#2ca02c", lw=1.0, label="suggested N")
-    axc.set_xlabel("number of modes N")
-    axc.set_ylabel("change to the next N")
-    axc.grid(True, which="both", alpha=0.3)
-    axc.legend(loc="best", fontsize=8)
-    fig.suptitle(_title(ds), fontsize=10)
-    fig.tight_layout()
-    try:
-        return atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=dpi,
-                                                          format=os.path.splitext(os.fspath(path))[1][1:] or "png"),
-                            suffix=os.path.splitext(os.fspath(path))[1])
-    finally:
-        plt.close(fig)

@@ -39,8 +39,14 @@ import textwrap
 from pathlib import Path
 
 import numpy as np
+import xarray as xr
 
-from .plot import pyplot
+from . import modal
+from .engine import prepare, run, simulate
+from .io import DIMENSIONLESS, atomic_write, cf_variable, write_netcdf
+from .plot import plot_dataset, pyplot
+from .scene import load_scene, with_value
+from .sweep import load_sweep, run_sweep, write_sweep
 
 __all__ = ["FIGURES", "QUICK_T_END", "reproduce", "check_names", "default_sweeps_dir",
            "impact_velocity_profiles", "compare_runs"]
@@ -138,8 +144,6 @@ class _Context:
     def scene(self, name):
         """The validated scene of a dataset name (``quick``: horizon cut to QUICK_T_END)."""
         if name not in self.scenes:
-            from .scene import load_scene, with_value
-
             path = self.sweeps / SCENES[name][0]
             scene = load_scene(path)
             if self.quick and scene.solver.t_end > QUICK_T_END:
@@ -151,18 +155,9 @@ class _Context:
         """Simulate a scene once per call and write ``<name>.nc``."""
         if name in self.datasets:
             return self.datasets[name]
-        from .io import write_netcdf
-        from .engine import simulate
-
         scene = self.scene(name)
         source = self.sweeps / SCENES[name][0]
-        try:
-            ds = simulate(scene)
-        except Exception as err:  # noqa: BLE001 - e.g. a law this version cannot simulate yet
-            law = scene.obstacle.law
-            raise ValueError(f"{source}: cannot simulate the {law} law with solver.method = "
-                             f"{scene.solver.method!r} in this version ({type(err).__name__}: "
-                             f"{err})") from None
+        ds = simulate(scene)
         if ds.attrs["status"] != "ok":
             raise ValueError(f"{source}: the run stopped early at t = {ds.attrs['t_reached']:.6g} "
                              f"(status {ds.attrs['status']}: {ds.attrs['status_message']})")
@@ -173,14 +168,10 @@ class _Context:
         return ds
 
     def write(self, ds, filename):
-        from .io import write_netcdf
-
         return self._record(write_netcdf(ds, self.out / filename))
 
     def save(self, fig, name, caption):
         """Add the caption under the axes and save ``<name>.png`` atomically."""
-        from .io import atomic_write
-
         plt = pyplot()
         try:
             width, height = fig.get_size_inches()
@@ -205,8 +196,6 @@ def _compact_png(path, colours=PNG_COLOURS):
         from PIL import Image
     except ImportError:  # pragma: no cover - matplotlib depends on Pillow
         return path
-    from .io import atomic_write
-
     with Image.open(path) as im:
         image = im.convert("RGB").quantize(colors=colours, method=Image.Quantize.MEDIANCUT,
                                            dither=Image.Dither.NONE)
@@ -354,9 +343,6 @@ def impact_velocity_profiles(scene, impact_time, x, delta=PROFILE_DELTA):
     far below what the figure shows.  Returns (eta_before, eta_dot_before, eta_after,
     eta_dot_after, w_dot_before(x), w_dot_after(x)), modal arrays over all scene modes.
     """
-    from . import modal
-    from .engine import prepare, run
-
     model = prepare(scene)
     dt = delta * max(1.0, abs(impact_time))
     times = np.array([impact_time - dt, impact_time + dt])
@@ -372,11 +358,6 @@ def impact_velocity_profiles(scene, impact_time, x, delta=PROFILE_DELTA):
 
 
 def _fig8(ctx):
-    import xarray as xr
-
-    from . import modal
-    from .engine.dataset import DIMENSIONLESS
-
     names = _collocation_runs(ctx)
     x = np.linspace(0.0, 1.0, PROFILE_POINTS)
     cases = []
@@ -394,21 +375,23 @@ def _fig8(ctx):
                            ("vib", phi_i @ db), ("via", phi_i @ da)):
             rows[key].append(value)
 
-    def var(dims, data, long_name):
-        return xr.Variable(dims, np.asarray(data), {"long_name": long_name, "units": DIMENSIONLESS})
+    arrays = {key: np.asarray(values) for key, values in rows.items()}
+
+    def var(dims, key, long_name):
+        return cf_variable(dims, arrays[key], long_name)
 
     n = ctx.scene(names[0]).beam.modes
     out = xr.Dataset(
         {
-            "impact_time": var(("case",), rows["t"], "time of the first impact"),
-            "velocity_before": var(("case", "x"), rows["vb"], "w'(x) just before the first impact"),
-            "velocity_after": var(("case", "x"), rows["va"], "w'(x) just after the first impact"),
-            "eta_dot_before": var(("case", "mode"), rows["db"], "modal velocity just before the first impact"),
-            "eta_dot_after": var(("case", "mode"), rows["da"], "modal velocity just after the first impact"),
-            "energy_before": var(("case",), rows["eb"], "total energy just before the first impact"),
-            "energy_after": var(("case",), rows["ea"], "total energy just after the first impact"),
-            "stop_velocity_before": var(("case",), rows["vib"], "w'(x_i) just before the first impact"),
-            "stop_velocity_after": var(("case",), rows["via"], "w'(x_i) just after the first impact"),
+            "impact_time": var(("case",), "t", "time of the first impact"),
+            "velocity_before": var(("case", "x"), "vb", "w'(x) just before the first impact"),
+            "velocity_after": var(("case", "x"), "va", "w'(x) just after the first impact"),
+            "eta_dot_before": var(("case", "mode"), "db", "modal velocity just before the first impact"),
+            "eta_dot_after": var(("case", "mode"), "da", "modal velocity just after the first impact"),
+            "energy_before": var(("case",), "eb", "total energy just before the first impact"),
+            "energy_after": var(("case",), "ea", "total energy just after the first impact"),
+            "stop_velocity_before": var(("case",), "vib", "w'(x_i) just before the first impact"),
+            "stop_velocity_after": var(("case",), "via", "w'(x_i) just after the first impact"),
         },
         coords={"case": ("case", np.array(cases, dtype=object), {"long_name": "impact law / collocation set"}),
                 "x": ("x", x, {"long_name": "position along the beam", "units": DIMENSIONLESS}),
@@ -551,18 +534,11 @@ def _fig12(ctx):
         finals[name] = ds.attrs["energy_final"]
         ax.plot(ds.time.values, ds.energy.values,
                 label=f"{SCENES[name][1]}: final E = {finals[name]:.5g}", **SCENES[name][2])
-    penalty_note = ""
-    try:
-        ds = ctx.dataset("free_penalty")
-    except ValueError as err:
-        penalty_note = f" Penalty curve left out: {err}."
-    else:
-        ax.plot(ds.time.values, ds.energy.values,
-                label=f"{SCENES['free_penalty'][1]}: final E = {ds.attrs['energy_final']:.5g}",
-                **SCENES["free_penalty"][2])
-        names.append("free_penalty")
-        penalty_note = (f" Penalty (K = 1e12) relative energy drift at the samples "
-                        f"{_drift(ds):.1e}.")
+    ds = ctx.dataset("free_penalty")
+    ax.plot(ds.time.values, ds.energy.values,
+            label=f"{SCENES['free_penalty'][1]}: final E = {ds.attrs['energy_final']:.5g}",
+            **SCENES["free_penalty"][2])
+    penalty_note = f" Penalty (K = 1e12) relative energy drift at the samples {_drift(ds):.1e}."
     _labels(ax, "time t", "total energy E")
     _legend(ax, loc="center right")
     fig.suptitle("Fig. 12: energy of the free beam, impulse law with R = 1, 0.8, 0.5 and the "
@@ -582,9 +558,6 @@ def _fig12(ctx):
 
 
 def _timing_spec(ctx):
-    from .scene import with_value
-    from .sweep import load_sweep
-
     spec = load_sweep(ctx.sweeps / TIMING_SWEEP)
     if ctx.quick:
         law, method, modes = spec.axes
@@ -598,9 +571,6 @@ def _timing_spec(ctx):
 
 
 def _fig13(ctx):
-    from .plot import plot_dataset
-    from .sweep import run_sweep, write_sweep
-
     spec = _timing_spec(ctx)
     ctx.log(f"timing sweep {ctx.sweeps / TIMING_SWEEP}: laws {', '.join(spec.axes[0].values)}, "
             f"methods {', '.join(spec.axes[1].values)}, modes {list(spec.axes[2].values)}, "

@@ -1,4 +1,4 @@
-"""Scene layer: frozen, validated descriptions of one simulation (DESIGN.md section 4).
+"""Scene layer: frozen, validated descriptions of one simulation.
 
 A :class:`Scene` groups six tables -- beam, obstacle, forcing, initial, solver and
 output -- each a frozen dataclass that validates and cleans its own fields in
@@ -37,9 +37,7 @@ except ImportError:  # pragma: no cover - Python < 3.11
 
 __all__ = [
     "LAWS",
-    "IMPLEMENTED_LAWS",
     "METHODS",
-    "IMPLEMENTED_METHODS",
     "BOUNDARIES",
     "TABLES",
     "Beam",
@@ -60,13 +58,9 @@ __all__ = [
 ]
 
 LAWS = ("impulse", "collocation", "penalty")
-"""Impact laws the scene contract knows."""
-IMPLEMENTED_LAWS = {"impulse", "collocation", "penalty"}
-"""Laws this version can simulate; mutable so later work can register more (read at call time)."""
+"""Impact laws."""
 METHODS = ("exact", "rk4", "dopri5", "scan")
-"""Time-integration methods the scene contract knows."""
-IMPLEMENTED_METHODS = {"exact", "rk4", "dopri5", "scan"}
-"""Methods this version can run; mutable, read at validation time."""
+"""Time-integration methods."""
 EXACT_METHODS = ("exact", "scan")
 """Methods that use the closed-form propagators (linear laws only)."""
 INTEGRATOR_METHODS = ("rk4", "dopri5")
@@ -244,22 +238,14 @@ def _flag(field_name: str, value: Any) -> bool:
     return bool(value)
 
 
-def _choice(
-    field_name: str, value: Any, allowed: tuple[str, ...], implemented: set[str] | None = None
-) -> str:
-    """Validate a name from ``allowed``; if ``implemented`` is given it must also be in it.
-
-    Unknown names get a did-you-mean suggestion; known but unimplemented names say so.
-    """
+def _choice(field_name: str, value: Any, allowed: tuple[str, ...]) -> str:
+    """Validate a name from ``allowed``; an unknown name gets a did-you-mean suggestion."""
     kind = field_name.rsplit(".", 1)[-1]
     listing = f"(allowed: {', '.join(allowed)})"
     if not isinstance(value, str):
         raise _fail(field_name, value, f"must be a string {listing}")
     if value not in allowed:
         raise _fail(field_name, value, f"unknown {kind}{_suggest(value, allowed)} {listing}")
-    if implemented is not None and value not in implemented:
-        available = ", ".join(sorted(implemented)) or "none"
-        raise _fail(field_name, value, f"not implemented in this version (available: {available})")
     return value
 
 
@@ -319,7 +305,7 @@ class Obstacle:
             raise _fail("obstacle.x", self.x,
                         f"must be at least {_fmt(NODE_TOL)} from the supports 0 and 1 (closer, "
                         "every mode shape vanishes there and the stop can never be reached)")
-        _check(self, "law", _choice, allowed=LAWS, implemented=IMPLEMENTED_LAWS)
+        _check(self, "law", _choice, allowed=LAWS)
         _check(self, "restitution", _number, lo=0.0, hi=1.0)
         _check(self, "stiffness", _number, lo=0.0, hi=MAX_STIFFNESS, lo_open=True)
         _check(self, "exponent", _number, lo=1.0, hi=MAX_EXPONENT)
@@ -417,7 +403,7 @@ class Solver:
     evaluations in forced or damped scenes, so sweeps turn it off."""
 
     def __post_init__(self) -> None:
-        _check(self, "method", _choice, allowed=METHODS, implemented=IMPLEMENTED_METHODS)
+        _check(self, "method", _choice, allowed=METHODS)
         _check(self, "t_end", _number, lo=0.0, lo_open=True)
         _check(self, "max_impacts", _integer, lo=1, hi=MAX_COUNT)
         _check(self, "max_steps", _integer, lo=1, hi=MAX_COUNT)

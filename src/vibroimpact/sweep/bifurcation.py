@@ -1,0 +1,150 @@
+"""Bifurcation sweeps: their spec (one or two scene parameters, continuation, the periods
+simulated and recorded) and the scene of each point of the grid."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import ClassVar
+
+from .. import scene as _sc
+from ..scene import Scene, with_value
+from .spec import (MAX_POINTS, MAX_RECORD, Axis, SweepSpec, axis_names, check_keys, fail,
+                   parse_axis, parse_chunks)
+
+CONTINUATIONS = ("none", "up", "down", "both")
+SWEEP_KEYS = ("parameter", "start", "stop", "num", "values", "continuation",
+              "transient_periods", "record_periods", "max_period", "tolerance", "chunks", "grid")
+GRID_KEYS = ("parameter", "start", "stop", "num", "values")
+
+
+@dataclass(frozen=True)
+class BifurcationSpec(SweepSpec):
+    """A bifurcation sweep: axes (parameter[, grid parameter]) and the sampling settings."""
+
+    kind: ClassVar[str] = "bifurcation"
+    continuation: str = "none"
+    transient_periods: int = 200
+    record_periods: int = 50
+    max_period: int = 32
+    tolerance: float = 1e-6
+
+    @property
+    def directions(self) -> tuple[str, ...]:
+        c = self.continuation
+        return ("up", "down") if c == "both" else (c,)
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        """Point grid: (directions, n1, n2)."""
+        n2 = len(self.axes[1].values) if len(self.axes) > 1 else 1
+        return (len(self.directions), len(self.axes[0].values), n2)
+
+    @property
+    def n_modes_max(self) -> int:
+        return max(point_modes(self, pid) for pid in range(self.n_points))
+
+
+def parse_bifurcation(table: Mapping, base: Scene, text: str, source: str) -> BifurcationSpec:
+    """Validate the ``[sweep]`` table of a bifurcation sweep (and every point's scene)."""
+    check_keys(table, SWEEP_KEYS, "sweep")
+    path1, values1 = parse_axis(table, "sweep")
+    paths, valuess = [path1], [values1]
+    if "grid" in table:
+        grid = table["grid"]
+        if not isinstance(grid, Mapping):
+            raise fail("sweep.grid", grid, "must be a table ([sweep.grid] with parameter and values)")
+        check_keys(grid, GRID_KEYS, "sweep.grid")
+        path2, values2 = parse_axis(grid, "sweep.grid")
+        if path2 == path1:
+            raise fail("sweep.grid.parameter", path2, "must differ from sweep.parameter")
+        paths.append(path2)
+        valuess.append(values2)
+    if len(valuess) > 1 and len(valuess[0]) * len(valuess[1]) > MAX_POINTS:
+        given = "values" if "values" in table["grid"] else "num"
+        raise fail(f"sweep.grid.{given}", len(valuess[1]) if given == "num" else valuess[1],
+                   f"the grid has {len(valuess[0])} x {len(valuess[1])} = "
+                   f"{len(valuess[0]) * len(valuess[1])} points, more than {MAX_POINTS}")
+    names = axis_names(paths)
+    axes = tuple(Axis(p, n, v) for p, n, v in zip(paths, names, valuess))
+    cont = _sc._choice("sweep.continuation", table.get("continuation", "none"), CONTINUATIONS)
+    tr = _sc._integer("sweep.transient_periods", table.get("transient_periods", 200), lo=0,
+                      hi=MAX_RECORD * 100)
+    rec = _sc._integer("sweep.record_periods", table.get("record_periods", 50), lo=1, hi=MAX_RECORD)
+    maxp = _sc._integer("sweep.max_period", table.get("max_period", 32), lo=1, hi=MAX_RECORD,
+                        why="orbits longer than record_periods // 2 cannot be detected")
+    tol = _sc._number("sweep.tolerance", table.get("tolerance", 1e-6), lo=0.0, hi=1.0, lo_open=True)
+    chunks = parse_chunks(table)
+    spec = BifurcationSpec(base=base, text=text, source=source, axes=axes, chunks=chunks,
+                           continuation=cont, transient_periods=tr, record_periods=rec,
+                           max_period=maxp, tolerance=tol)
+    _check_points(spec, table)
+    return spec
+
+
+def _check_points(spec: BifurcationSpec, table: Mapping) -> None:
+    """Build each point's scene once: values the scene rejects fail here, naming the field."""
+    for axis, where in zip(spec.axes, ("sweep", "sweep.grid")):
+        given = "values" in (table.get("grid", {}) if where == "sweep.grid" else table)
+        for i, v in enumerate(axis.values):
+            try:
+                with_value(spec.base, axis.path, v)
+            except ValueError as err:
+                label = f"{where}.values[{i}]" if given else f"{where}.start/stop/num (value {i})"
+                raise ValueError(f"{label}: {err}") from None
+    _, n1, n2 = spec.shape
+    for j in range(n2):
+        for i in range(n1):
+            try:
+                scene = point_scene(spec, i + j * n1)
+            except ValueError as err:
+                raise ValueError(f"sweep point {_point_label(spec, i, j)}: {err}") from None
+            if scene.forcing.omega <= 0.0:
+                raise fail("forcing.omega", scene.forcing.omega,
+                           f"must be > 0 in a bifurcation sweep (samples are taken every forcing "
+                           f"period 2 pi/omega; point {_point_label(spec, i, j)})")
+
+
+def _point_label(spec: BifurcationSpec, i: int, j: int) -> str:
+    parts = [f"{spec.axes[0].path} = {spec.axes[0].values[i]!r}"]
+    if len(spec.axes) > 1:
+        parts.append(f"{spec.axes[1].path} = {spec.axes[1].values[j]!r}")
+    return ", ".join(parts)
+
+
+def unflat(spec: BifurcationSpec, pid: int) -> tuple[int, int, int]:
+    """(direction, i, j) of flat point ``pid`` = (direction * n2 + j) * n1 + i."""
+    nd, n1, n2 = spec.shape
+    d, rest = divmod(pid, n1 * n2)
+    j, i = divmod(rest, n1)
+    return d, i, j
+
+
+def point_scene(spec: BifurcationSpec, pid: int) -> Scene:
+    """Scene of flat point ``pid`` = (direction * n2 + j) * n1 + i of a bifurcation sweep."""
+    _, i, j = unflat(spec, pid)
+    scene = with_value(spec.base, spec.axes[0].path, spec.axes[0].values[i])
+    if len(spec.axes) > 1:
+        scene = with_value(scene, spec.axes[1].path, spec.axes[1].values[j])
+    return scene
+
+
+def point_modes(spec: BifurcationSpec, pid: int) -> int:
+    for axis, idx in zip(spec.axes, unflat(spec, pid)[1:]):
+        if axis.path == "beam.modes":
+            return int(axis.values[idx])
+    return spec.base.beam.modes
+
+
+def _point_omega(spec: BifurcationSpec, pid: int) -> float:
+    for axis, idx in zip(spec.axes, unflat(spec, pid)[1:]):
+        if axis.path == "forcing.omega":
+            return float(axis.values[idx])
+    return spec.base.forcing.omega
+
+
+def point_cost(spec: BifurcationSpec, pid: int) -> float:
+    """Expected relative cost of one point (only balances chunks; results never depend on it)."""
+    period = 2.0 * math.pi / _point_omega(spec, pid)
+    return (spec.transient_periods + spec.record_periods) * period * period * point_modes(spec, pid)

@@ -1,0 +1,256 @@
+"""Dataset assembly: the finished chunks of a sweep gathered into one CF-style xarray.Dataset
+per kind (bifurcation, timing), and the compressed netCDF file of one."""
+
+from __future__ import annotations
+
+import os
+import warnings
+
+import numpy as np
+import xarray as xr
+
+from .._version import __version__
+from ..io import cf_variable as _var
+from ..io import write_netcdf
+from ..kernels import status as st
+from ..scene import scene_to_toml
+from .bifurcation import BifurcationSpec
+from .checkpoints import sweep_fingerprint
+from .spec import STATUS_NAMES, SweepSpec
+from .timing import NO_SETTING, TIMING_STATUS_NAMES, TimingSpec
+
+TIMING_VARIABLES = {
+    "impacts": ("impacts in the run (impacts_total of the warm-up run)",
+                "-1: no such case (beyond the method's ladder) or the run raised"),
+    "steps": ("steps of the run (certified steps for exact/scan, accepted steps for rk4/dopri5)",
+              "-1: no such case or the run raised"),
+    "rejected_steps": ("steps rejected by the dopri5 error control (0 for other methods)",
+                       "-1: no such case or the run raised"),
+    "error": ("max |w(x_i, t) - w_exact(x_i, t)| against the exact method (same law and modes)",
+              "over {samples} evenly spaced times in [0, t_end]"),
+    "impact_time_error": ("max over the exact impacts of the distance to the nearest impact of "
+                          "the case", "inf: the case found no impact and exact found some; "
+                          "penalty law: contact start times"),
+    "missed_impacts": ("exact impact count minus the case's impact count",
+                       "> 0: impacts the method missed (e.g. scan stepping over a grazing "
+                       "impact); < 0: extra impacts"),
+    "state_error": ("max over matched impacts of |v+ - v+_exact| / max |v-_exact|",
+                    "v-/v+: velocity at x_i before/after the impact (penalty: contact entry/exit); "
+                    "matched impacts: mutual nearest neighbours in time; NaN without a match"),
+    "energy_error": ("|E_final - E_final_exact| / max(E_initial, E_final_exact)",
+                     "E: modal energy plus the penalty spring's stored energy, at t_end"),
+}
+
+
+def write_sweep(ds, path: str | os.PathLike[str], complevel: int = 4) -> str:
+    """Write a sweep Dataset as compressed netCDF4, atomically (temp file, then rename)."""
+    return write_netcdf(ds, path, complevel=complevel)
+
+
+def _gather(spec: SweepSpec, done: dict) -> dict:
+    """Concatenate the chunk arrays and put every point at its flat id."""
+    parts = [done[c] for c in sorted(done)]
+    pid = np.concatenate([p["pid"] for p in parts])
+    if pid.size != spec.n_points or np.unique(pid).size != pid.size:
+        raise RuntimeError("sweep: finished chunks do not cover every point exactly once")
+    order = np.argsort(pid)
+    out = {}
+    for key in parts[0]:
+        values = np.concatenate([p[key] for p in parts])
+        out[key] = values[order]
+    return out
+
+
+def _status_var(codes, dims, names_of: dict, long_name: str, meaning) -> xr.Variable:
+    """A CF flag variable of status codes; ``meaning(code)`` is its comment entry."""
+    names = sorted(names_of)
+    return xr.Variable(dims, np.asarray(codes, dtype=np.int8), {
+        "long_name": long_name,
+        "flag_values": np.array(names, dtype=np.int8),
+        "flag_meanings": " ".join(names_of[c] for c in names),
+        "comment": "; ".join(f"{names_of[c]}: {meaning(c)}" for c in names if c != st.CAPACITY),
+    })
+
+
+def _common_attrs(spec: SweepSpec, title: str) -> dict:
+    return dict(
+        title=title, kind=spec.kind, vibroimpact_version=__version__,
+        sweep_file=os.path.basename(spec.source), sweep_toml=spec.text,
+        scene_toml=scene_to_toml(spec.base), fingerprint=sweep_fingerprint(spec),
+        Conventions="CF-1.8",
+    )
+
+
+# --------------------------------------------------------------------------- bifurcation
+
+
+def bifurcation_dataset(spec: BifurcationSpec, done: dict) -> xr.Dataset:
+    """Points on (direction,) parameter[, parameter2]; samples on ``period``, modal vectors
+    on ``mode``."""
+    g = _gather(spec, done)
+    nd, n1, n2 = spec.shape
+    rec = spec.record_periods
+    two_d = len(spec.axes) > 1
+    both = spec.continuation == "both"
+    point_dims = (("direction",) if both else ()) + tuple(a.name for a in spec.axes)
+
+    def shaped(values, extra=()):
+        a = np.asarray(values).reshape((nd, n2, n1) + tuple(extra))
+        a = np.moveaxis(a, 2, 1)            # (nd, n1, n2, ...)
+        if not two_d:
+            a = a[:, :, 0]
+        if not both:
+            a = a[0]
+        return a
+
+    data = _bifurcation_variables(spec, g, shaped, point_dims)
+    coords = {}
+    for axis in spec.axes:
+        values = np.array(axis.values, dtype=object if not axis.numeric else None)
+        coords[axis.name] = (axis.name, values, {"long_name": axis.path, "units": "1" if axis.numeric else ""})
+    coords["period"] = ("period", np.arange(spec.transient_periods, spec.transient_periods + rec),
+                        {"long_name": "forcing period index k of the sample at t = k 2 pi / omega",
+                         "units": "1"})
+    coords["mode"] = ("mode", np.arange(1, g["eta_last"].shape[1] + 1), {"long_name": "mode number j"})
+    if both:
+        coords["direction"] = ("direction", np.array(["up", "down"], dtype=object),
+                               {"long_name": "continuation direction"})
+    attrs = _common_attrs(spec, "vibroimpact bifurcation sweep")
+    attrs.update(
+        parameter=spec.axes[0].path, parameter2=spec.axes[1].path if two_d else "",
+        continuation=spec.continuation, transient_periods=spec.transient_periods,
+        record_periods=rec, max_period=spec.max_period, tolerance=spec.tolerance,
+        points=spec.n_points,
+        statuses=", ".join(f"{STATUS_NAMES[c]} {int(np.sum(g['status'] == c))}"
+                           for c in sorted(STATUS_NAMES) if np.any(g["status"] == c)),
+    )
+    return xr.Dataset(data, coords=coords, attrs=attrs)
+
+
+def _bifurcation_variables(spec: BifurcationSpec, g: dict, shaped, point_dims) -> dict:
+    rec = spec.record_periods
+    pdims = point_dims + ("period",)
+    mdims = point_dims + ("mode",)
+    strobe = shaped(g["strobe"], (rec, 2))
+    nm = g["eta_last"].shape[1]
+    return {
+        "strobe_w": _var(pdims, strobe[..., 0], "displacement w at the stop x_i at forcing phase zero"),
+        "strobe_v": _var(pdims, strobe[..., 1], "velocity dw/dt at the stop x_i at forcing phase zero"),
+        "impacts": _var(pdims, shaped(g["impacts"], (rec,)),
+                        "impacts in the forcing period starting at this sample",
+                        comment="NaN: period not completed (the run stopped earlier)"),
+        "max_impact_velocity": _var(pdims, shaped(g["max_impact_velocity"], (rec,)),
+                                    "largest pre-impact velocity at x_i in the forcing period",
+                                    comment="NaN: no impact in the period, or period not completed"),
+        "orbit_period": _var(point_dims, shaped(g["orbit_period"]).astype(np.int16),
+                             "smallest repeating period of the stroboscopic modal state, in forcing periods",
+                             comment=f"0: none up to min(max_period, record_periods // 2) = "
+                                     f"{min(spec.max_period, rec // 2)} within tolerance "
+                                     f"{spec.tolerance:g} (quasi-periodic, chaotic, not settled, or "
+                                     "the run did not finish)"),
+        "orbit_impacts": _var(point_dims, shaped(g["orbit_impacts"]).astype(np.int32),
+                              "impacts per orbit period: n of the p/n label",
+                              comment="-1 where orbit_period is 0"),
+        "orbit_label": _var(point_dims, shaped(np.array(
+            [f"{p}/{n}" if p else "" for p, n in zip(g["orbit_period"], g["orbit_impacts"])],
+            dtype=object)), "p/n: n impacts per p forcing periods (\"\" if no orbit)", units=""),
+        "status": _status_var(shaped(g["status"]), point_dims, STATUS_NAMES, "simulation status",
+                              lambda c: st.MESSAGES.get(c, "the point raised an exception (see message)")),
+        "message": _var(point_dims, shaped(np.asarray(g["message"], dtype=object)),
+                        "status message or error of the point", units=""),
+        "wall_time": _var(point_dims, shaped(g["wall_time"]), "wall-clock time of the point", "s"),
+        "periods_reached": _var(point_dims, shaped(g["periods_reached"]),
+                                "forcing periods simulated (t_reached * omega / 2 pi)"),
+        "impacts_total": _var(point_dims, shaped(g["impacts_total"]).astype(np.int64),
+                              "impacts in the whole run, transient included"),
+        "eta_last": _var(mdims, shaped(g["eta_last"], (nm,)),
+                         "modal displacement at the last stroboscopic sample"),
+        "eta_dot_last": _var(mdims, shaped(g["eta_dot_last"], (nm,)),
+                             "modal velocity at the last stroboscopic sample"),
+        "eta_final": _var(mdims, shaped(g["eta_final"], (nm,)),
+                          "modal displacement at the end of the run (t_reached)"),
+        "eta_dot_final": _var(mdims, shaped(g["eta_dot_final"], (nm,)),
+                              "modal velocity at the end of the run (t_reached)"),
+    }
+
+
+# --------------------------------------------------------------------------- timing
+
+
+def timing_dataset(spec: TimingSpec, done: dict) -> xr.Dataset:
+    """Cases on (law, method, modes, setting); timed runs on ``repeat``."""
+    g = _gather(spec, done)
+    laws, methods, modes = (a.values for a in spec.axes)
+    nl, nm, nk, ns = len(laws), len(methods), len(modes), spec.n_settings
+
+    def shaped(values, extra=()):
+        a = np.asarray(values).reshape((nl, nk, nm, ns) + tuple(extra))
+        return np.moveaxis(a, 2, 1)         # (law, method, modes, setting, ...)
+
+    dims = ("law", "method", "modes", "setting")
+    wall = shaped(g["wall_time"], (spec.repeats,))
+    absent = shaped(g["status"]) == NO_SETTING
+    with np.errstate(all="ignore"):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)   # all-NaN cells: no such case
+            median = np.nanmedian(wall, axis=-1) if wall.size else np.zeros(wall.shape[:-1])
+    median = np.where(absent, np.nan, median)
+    nan_note = ("NaN: no such case (beyond the method's ladder), or the case or the exact "
+                "reference did not reach t_end with status ok")
+    data = {
+        "wall_time": _var(dims + ("repeat",), wall, "wall-clock time of one run (prepare + run), "
+                          "warm, no samples, no energy audit", "s"),
+        "wall_time_median": _var(dims, median, "median wall-clock time over the repeats", "s"),
+    }
+    for name, (long_name, comment) in TIMING_VARIABLES.items():
+        values = shaped(g[name])
+        comment = comment.format(samples=spec.error_samples)
+        if values.dtype.kind == "f":
+            comment = f"{comment}; {nan_note}"
+        data[name] = _var(dims, values, long_name, comment=comment)
+    data["status"] = _status_var(
+        shaped(g["status"]), dims, TIMING_STATUS_NAMES, "simulation status of the case",
+        lambda c: ("the method's ladder has no rung here (no such case)" if c == NO_SETTING
+                   else st.MESSAGES.get(c, "the case raised an exception (see message)")))
+    data["message"] = _var(dims, shaped(np.asarray(g["message"], dtype=object)),
+                           "status message of the case", units="")
+    data.update(_settings_variables(spec))
+    coords = {
+        "law": ("law", np.array(laws, dtype=object), {"long_name": "obstacle.law"}),
+        "method": ("method", np.array(methods, dtype=object), {"long_name": "solver.method"}),
+        "modes": ("modes", np.array(modes, dtype=np.int64), {"long_name": "beam.modes"}),
+        "setting": ("setting", np.arange(ns), {"long_name": "rung of the method's settings "
+                                               "ladder (sweep.settings; 0 = its first value)"}),
+        "repeat": ("repeat", np.arange(spec.repeats), {"long_name": "timed repetition"}),
+    }
+    attrs = _common_attrs(spec, "vibroimpact timing sweep")
+    attrs.update(t_end=spec.base.solver.t_end, repeats=spec.repeats, reference_method="exact",
+                 skipped="; ".join(spec.skipped), error_samples=spec.error_samples,
+                 settings="; ".join(f"{m}: {spec.method_settings(m).text()}"
+                                    for m in methods if m in dict(spec.settings)))
+    return xr.Dataset(data, coords=coords, attrs=attrs)
+
+
+def _settings_variables(spec: TimingSpec) -> dict:
+    """Each method's ladder: its solver key, the key's value and every override per rung."""
+    methods = spec.axes[1].values
+    nm, ns = len(methods), spec.n_settings
+    value = np.full((nm, ns), np.nan)
+    described = np.full((nm, ns), "", dtype=object)
+    key = np.full(nm, "", dtype=object)
+    for c, method in enumerate(methods):
+        s = spec.method_settings(method)
+        key[c] = s.key
+        for r in range(s.rungs):
+            described[c, r] = s.describe(r)
+            if s.key:
+                value[c, r] = float(s.values[r])
+    return {
+        "setting_name": _var(("method",), key, "solver key of the method's ladder "
+                             "(sweep.settings)", units="", comment="'': no ladder"),
+        "setting_value": _var(("method", "setting"), value, "value of the ladder's solver "
+                              "key at this rung", comment="NaN: no ladder, or beyond it"),
+        "solver_settings": _var(("method", "setting"), described, "solver overrides of the "
+                                "case (sweep.settings)", units="",
+                                comment="'': the base scene's solver"),
+    }
