@@ -64,6 +64,9 @@ ENERGY_FLOOR = 1e-9
 OMEGA_1 = math.pi ** 2
 CHANGES = ("change_impact_time", "change_velocity", "change_energy_loss", "change_strobe")
 MAX_LIST = 2_000
+COMPARED = ("impact_time", "velocity_before", "energy_before", "energy_after", "impulse")
+"""The impact variables compared between N, in the columns of each N's ``impacts`` array."""
+TIME, VELOCITY, ENERGY_BEFORE, ENERGY_AFTER, IMPULSE = range(len(COMPARED))
 
 
 # --------------------------------------------------------------------------- arguments
@@ -164,11 +167,10 @@ def _one(scene: Scene) -> dict:
         with one_thread():
             ds = simulate(scene)
     except Exception as exc:  # one bad N never stops the study
-        return dict(status="error", message=f"{type(exc).__name__}: {exc}", impacts=np.zeros((0, 5)),
+        return dict(status="error", message=f"{type(exc).__name__}: {exc}", impacts=np.zeros((0, len(COMPARED))),
                     strobe=np.zeros((0, 3)), unit_velocity=math.nan, simulated=0, t_reached=math.nan)
     a = ds.attrs
-    imp = np.stack([ds[v].values for v in ("impact_time", "velocity_before", "energy_before",
-                                           "energy_after", "impulse")], axis=1)
+    imp = np.stack([ds[v].values for v in COMPARED], axis=1)
     if "time" in ds.dims:
         t = ds["time"].values
         strobe = np.stack([t, ds["w"].values, ds["w_dot"].values], axis=1)[1:]
@@ -208,12 +210,13 @@ def _pair_changes(r0: dict, r1: dict, k: int) -> dict:
     """Changes from one N (r0) to the next (r1) over the first k impacts and the strobe."""
     i0, i1 = r0["impacts"][:k], r1["impacts"][:k]
     out = {}
-    out["change_impact_time"] = _max_abs(i1[:, 0] - i0[:, 0])
-    vs = max(_max_abs(i0[:, 1]), _max_abs(i1[:, 1]))
-    out["change_velocity"] = _max_abs(i1[:, 1] - i0[:, 1]) / vs if vs > 0 else 0.0
-    l0, l1 = i0[:, 2] - i0[:, 3], i1[:, 2] - i1[:, 3]
+    out["change_impact_time"] = _max_abs(i1[:, TIME] - i0[:, TIME])
+    vs = max(_max_abs(i0[:, VELOCITY]), _max_abs(i1[:, VELOCITY]))
+    out["change_velocity"] = _max_abs(i1[:, VELOCITY] - i0[:, VELOCITY]) / vs if vs > 0 else 0.0
+    l0 = i0[:, ENERGY_BEFORE] - i0[:, ENERGY_AFTER]
+    l1 = i1[:, ENERGY_BEFORE] - i1[:, ENERGY_AFTER]
     es = max(_max_abs(l0), _max_abs(l1),
-             ENERGY_FLOOR * max(_max_abs(i0[:, 2]), _max_abs(i1[:, 2])))
+             ENERGY_FLOOR * max(_max_abs(i0[:, ENERGY_BEFORE]), _max_abs(i1[:, ENERGY_BEFORE])))
     out["change_energy_loss"] = _max_abs(l1 - l0) / es if es > 0 else 0.0
     s0, s1 = r0["strobe"], r1["strobe"]
     m = min(s0.shape[0], s1.shape[0])
@@ -287,7 +290,7 @@ def _dataset(scene: Scene, modes, tol: float, results) -> xr.Dataset:
     ok = np.array([r["status"] == "ok" for r in results])
     ran = [c for c, r in zip(counts, results) if r["status"] != "error"]
     k = int(min(ran)) if ran else 0
-    imp = np.full((nm, k, 5), np.nan)
+    imp = np.full((nm, k, len(COMPARED)), np.nan)
     for i, r in enumerate(results):
         if r["status"] != "error":
             imp[i] = r["impacts"][:k]
@@ -316,7 +319,7 @@ def _dataset(scene: Scene, modes, tol: float, results) -> xr.Dataset:
     strobe = np.full((nm, ns, 3), np.nan)
     for i, r in enumerate(results):
         strobe[i, : r["strobe"].shape[0]] = r["strobe"]
-    loss = imp[:, :, 2] - imp[:, :, 3]
+    loss = imp[:, :, ENERGY_BEFORE] - imp[:, :, ENERGY_AFTER]
     forced = _forced(scene)
     mean_loss = loss.mean(axis=1) if k else np.full(nm, np.nan)
 
@@ -332,10 +335,10 @@ def _dataset(scene: Scene, modes, tol: float, results) -> xr.Dataset:
         "message": var(("modes",), np.array([r["message"] for r in results], dtype=object),
                        "status message or error", units=""),
         "t_reached": var(("modes",), np.array([r["t_reached"] for r in results]), "time reached"),
-        "impact_time": var(mi, imp[:, :, 0], "time of impact k (impacts matched by order)"),
-        "velocity_before": var(mi, imp[:, :, 1], "impact velocity at x_i (just before impact k)"),
+        "impact_time": var(mi, imp[:, :, TIME], "time of impact k (impacts matched by order)"),
+        "velocity_before": var(mi, imp[:, :, VELOCITY], "impact velocity at x_i (just before impact k)"),
         "energy_loss": var(mi, loss, "energy lost at impact k (energy_before - energy_after)"),
-        "impulse": var(mi, imp[:, :, 4], "impulse of impact k"),
+        "impulse": var(mi, imp[:, :, IMPULSE], "impulse of impact k"),
         "energy_loss_mean": var(("modes",), mean_loss,
                                 "mean energy loss per impact over the compared impacts"),
         "strobe_time": var(("modes", "strobe"), strobe[:, :, 0],
