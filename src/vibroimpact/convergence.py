@@ -41,27 +41,32 @@ the engine, so N = 2k and 2k - 1 give identical results there.
 from __future__ import annotations
 
 import math
-import os
 import re
-from typing import TYPE_CHECKING
 
+import joblib
 import numpy as np
+import xarray as xr
 
 from . import modal
 from ._version import __version__
+from .engine import simulate
+from .engine.dataset import scene_attributes
+from .io import cf_variable as var
+from .io import write_netcdf
+from .parallel import one_thread
 from .scene import MAX_MODES, Scene, with_value
 
-if TYPE_CHECKING:                    # xarray is imported where it is used (import cost)
-    import xarray as xr
-
 __all__ = ["parse_modes", "convergence_scenes", "run_convergence", "suggest_modes",
-           "convergence_table", "plot_convergence", "write_convergence", "ENERGY_FLOOR"]
+           "convergence_table", "write_convergence", "ENERGY_FLOOR"]
 
 ENERGY_FLOOR = 1e-9
 """Energy-loss changes are relative to max(largest loss, ENERGY_FLOOR * largest energy)."""
 OMEGA_1 = math.pi ** 2
 CHANGES = ("change_impact_time", "change_velocity", "change_energy_loss", "change_strobe")
 MAX_LIST = 2_000
+COMPARED = ("impact_time", "velocity_before", "energy_before", "energy_after", "impulse")
+"""The impact variables compared between N, in the columns of each N's ``impacts`` array."""
+TIME, VELOCITY, ENERGY_BEFORE, ENERGY_AFTER, IMPULSE = range(len(COMPARED))
 
 
 # --------------------------------------------------------------------------- arguments
@@ -158,20 +163,14 @@ def _strobe_dt(scene: Scene):
 
 def _one(scene: Scene) -> dict:
     """Simulate one N; only plain arrays come back (cheap to send between processes)."""
-    from .engine import simulate
-
     try:
-        old = _pin_threads()
-        try:
+        with one_thread():
             ds = simulate(scene)
-        finally:
-            _restore_threads(old)
     except Exception as exc:  # one bad N never stops the study
-        return dict(status="error", message=f"{type(exc).__name__}: {exc}", impacts=np.zeros((0, 5)),
+        return dict(status="error", message=f"{type(exc).__name__}: {exc}", impacts=np.zeros((0, len(COMPARED))),
                     strobe=np.zeros((0, 3)), unit_velocity=math.nan, simulated=0, t_reached=math.nan)
     a = ds.attrs
-    imp = np.stack([ds[v].values for v in ("impact_time", "velocity_before", "energy_before",
-                                           "energy_after", "impulse")], axis=1)
+    imp = np.stack([ds[v].values for v in COMPARED], axis=1)
     if "time" in ds.dims:
         t = ds["time"].values
         strobe = np.stack([t, ds["w"].values, ds["w_dot"].values], axis=1)[1:]
@@ -186,29 +185,9 @@ def _one(scene: Scene) -> dict:
                 simulated=int(np.sum(ds["mode_simulated"].values)), t_reached=float(a["t_reached"]))
 
 
-def _pin_threads():
-    try:
-        import numba
-
-        old = numba.get_num_threads()
-        numba.set_num_threads(1)
-        return old
-    except Exception:  # pragma: no cover
-        return None
-
-
-def _restore_threads(old):
-    if old is not None:
-        import numba
-
-        numba.set_num_threads(old)
-
-
 def _run_all(scenes, jobs: int):
     if jobs == 1 or len(scenes) == 1:
         return [_one(s) for s in scenes]
-    import joblib
-
     # the largest N first (most expensive), results put back in order
     order = sorted(range(len(scenes)), key=lambda i: -scenes[i].beam.modes)
     with joblib.parallel_config(backend="loky", inner_max_num_threads=1):
@@ -231,12 +210,13 @@ def _pair_changes(r0: dict, r1: dict, k: int) -> dict:
     """Changes from one N (r0) to the next (r1) over the first k impacts and the strobe."""
     i0, i1 = r0["impacts"][:k], r1["impacts"][:k]
     out = {}
-    out["change_impact_time"] = _max_abs(i1[:, 0] - i0[:, 0])
-    vs = max(_max_abs(i0[:, 1]), _max_abs(i1[:, 1]))
-    out["change_velocity"] = _max_abs(i1[:, 1] - i0[:, 1]) / vs if vs > 0 else 0.0
-    l0, l1 = i0[:, 2] - i0[:, 3], i1[:, 2] - i1[:, 3]
+    out["change_impact_time"] = _max_abs(i1[:, TIME] - i0[:, TIME])
+    vs = max(_max_abs(i0[:, VELOCITY]), _max_abs(i1[:, VELOCITY]))
+    out["change_velocity"] = _max_abs(i1[:, VELOCITY] - i0[:, VELOCITY]) / vs if vs > 0 else 0.0
+    l0 = i0[:, ENERGY_BEFORE] - i0[:, ENERGY_AFTER]
+    l1 = i1[:, ENERGY_BEFORE] - i1[:, ENERGY_AFTER]
     es = max(_max_abs(l0), _max_abs(l1),
-             ENERGY_FLOOR * max(_max_abs(i0[:, 2]), _max_abs(i1[:, 2])))
+             ENERGY_FLOOR * max(_max_abs(i0[:, ENERGY_BEFORE]), _max_abs(i1[:, ENERGY_BEFORE])))
     out["change_energy_loss"] = _max_abs(l1 - l0) / es if es > 0 else 0.0
     s0, s1 = r0["strobe"], r1["strobe"]
     m = min(s0.shape[0], s1.shape[0])
@@ -305,16 +285,12 @@ def run_convergence(scene: Scene, modes, *, tol: float = 1e-3, t_end: float | No
 
 
 def _dataset(scene: Scene, modes, tol: float, results) -> xr.Dataset:
-    import xarray as xr
-
-    from .engine.dataset import scene_attributes
-
     nm = len(modes)
     counts = np.array([r["impacts"].shape[0] for r in results], dtype=np.int64)
     ok = np.array([r["status"] == "ok" for r in results])
     ran = [c for c, r in zip(counts, results) if r["status"] != "error"]
     k = int(min(ran)) if ran else 0
-    imp = np.full((nm, k, 5), np.nan)
+    imp = np.full((nm, k, len(COMPARED)), np.nan)
     for i, r in enumerate(results):
         if r["status"] != "error":
             imp[i] = r["impacts"][:k]
@@ -343,12 +319,9 @@ def _dataset(scene: Scene, modes, tol: float, results) -> xr.Dataset:
     strobe = np.full((nm, ns, 3), np.nan)
     for i, r in enumerate(results):
         strobe[i, : r["strobe"].shape[0]] = r["strobe"]
-    loss = imp[:, :, 2] - imp[:, :, 3]
+    loss = imp[:, :, ENERGY_BEFORE] - imp[:, :, ENERGY_AFTER]
     forced = _forced(scene)
     mean_loss = loss.mean(axis=1) if k else np.full(nm, np.nan)
-
-    def var(dims, data, long_name, units="1", **extra):
-        return xr.Variable(dims, data, {"long_name": long_name, "units": units, **extra})
 
     mi = ("modes", "impact")
     data = {
@@ -362,10 +335,10 @@ def _dataset(scene: Scene, modes, tol: float, results) -> xr.Dataset:
         "message": var(("modes",), np.array([r["message"] for r in results], dtype=object),
                        "status message or error", units=""),
         "t_reached": var(("modes",), np.array([r["t_reached"] for r in results]), "time reached"),
-        "impact_time": var(mi, imp[:, :, 0], "time of impact k (impacts matched by order)"),
-        "velocity_before": var(mi, imp[:, :, 1], "impact velocity at x_i (just before impact k)"),
+        "impact_time": var(mi, imp[:, :, TIME], "time of impact k (impacts matched by order)"),
+        "velocity_before": var(mi, imp[:, :, VELOCITY], "impact velocity at x_i (just before impact k)"),
         "energy_loss": var(mi, loss, "energy lost at impact k (energy_before - energy_after)"),
-        "impulse": var(mi, imp[:, :, 4], "impulse of impact k"),
+        "impulse": var(mi, imp[:, :, IMPULSE], "impulse of impact k"),
         "energy_loss_mean": var(("modes",), mean_loss,
                                 "mean energy loss per impact over the compared impacts"),
         "strobe_time": var(("modes", "strobe"), strobe[:, :, 0],
@@ -473,72 +446,4 @@ def convergence_table(ds: xr.Dataset) -> str:
 
 def write_convergence(ds: xr.Dataset, path) -> str:
     """Write the convergence Dataset as netCDF4, atomically."""
-    from .io import write_netcdf
-
     return write_netcdf(ds, path)
-
-
-def _title(ds: xr.Dataset) -> str:
-    a = ds.attrs
-    parts = [f"law {a.get('obstacle_law')}", f"x_i = {a.get('obstacle_x'):g}"]
-    if a.get("obstacle_law") in ("impulse", "collocation"):
-        parts.append(f"R = {a.get('obstacle_restitution'):g}")
-    elif a.get("obstacle_law") == "penalty":
-        parts.append(f"K = {a.get('obstacle_stiffness'):g}")
-    if a.get("forced"):
-        parts.append(f"F = {a.get('forcing_amplitude'):g} at x_f = {a.get('forcing_x'):g}, "
-                     f"Ω = {a.get('forcing_omega'):.6g}")
-    else:
-        parts.append("unforced")
-    if a.get("beam_damping"):
-        parts.append(f"ζ = {a.get('beam_damping'):g}")
-    parts.append(f"t_end = {a.get('t_end'):g}")
-    verdict = (f"suggested N = {a['suggested_modes']}" if a.get("converged")
-               else "not converged in range")
-    return "Modal convergence: " + ", ".join(parts) + f"\n{verdict} (tol {a.get('tol'):g})"
-
-
-def plot_convergence(ds: xr.Dataset, path, dpi: int = 130) -> str:
-    """Energy loss per impact (first impact, mean over the compared ones) and U against N."""
-    from .io import atomic_write
-    from .plot import pyplot
-
-    plt = pyplot()
-    n = ds["modes"].values
-    fig, (ax, axc) = plt.subplots(2, 1, figsize=(8, 7.5), sharex=True,
-                                  gridspec_kw={"height_ratios": [3, 2]})
-    if ds.sizes["impact"]:
-        ax.plot(n, ds["energy_loss"].values[:, 0], "o-", color="#d62728", label="energy loss, first impact")
-        ax.plot(n, ds["energy_loss_mean"].values, "s--", color="#ff7f0e",
-                label=f"mean energy loss over the first {ds.sizes['impact']} impacts")
-    ax.set_ylabel("energy loss per impact ΔE")
-    ax.grid(True, alpha=0.3)
-    ax2 = ax.twinx()
-    ax2.plot(n, ds["unit_velocity"].values, "^:", color="#1f77b4", label="U = Σ φ_j(x_i)²")
-    ax2.set_ylabel("U = Σ φ_j(x_i)²", color="#1f77b4")
-    h1, l1 = ax.get_legend_handles_labels()
-    h2, l2 = ax2.get_legend_handles_labels()
-    ax.legend(h1 + h2, l1 + l2, loc="best", fontsize=8)
-    for name, style, label in (("change_impact_time", "o-", "impact time (abs.)"),
-                               ("change_velocity", "s-", "impact velocity (rel.)"),
-                               ("change_energy_loss", "^-", "energy loss (rel.)"),
-                               ("change_strobe", "d-", "strobe state (rel.)")):
-        y = np.asarray(ds[name].values, dtype=float)
-        y = np.where(y > 0, y, np.nan)
-        if np.any(np.isfinite(y)):
-            axc.semilogy(n, y, style, label=label, ms=4)
-    axc.axhline(ds.attrs["tol"], color="k", lw=0.8, ls="--", label=f"tol {ds.attrs['tol']:g}")
-    if ds.attrs.get("converged"):
-        axc.axvline(ds.attrs["suggested_modes"], color="#2ca02c", lw=1.0, label="suggested N")
-    axc.set_xlabel("number of modes N")
-    axc.set_ylabel("change to the next N")
-    axc.grid(True, which="both", alpha=0.3)
-    axc.legend(loc="best", fontsize=8)
-    fig.suptitle(_title(ds), fontsize=10)
-    fig.tight_layout()
-    try:
-        return atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=dpi,
-                                                          format=os.path.splitext(os.fspath(path))[1][1:] or "png"),
-                            suffix=os.path.splitext(os.fspath(path))[1])
-    finally:
-        plt.close(fig)
