@@ -10,11 +10,10 @@ import xarray as xr
 
 from .. import modal
 from .._version import __version__
+from ..io import DIMENSIONLESS, cf_variable
 from ..kernels import status as st
 from ..kernels.records import IMPACT_COLUMNS, STICK_COLUMNS
 from ..scene import flatten_scene, scene_to_toml
-
-DIMENSIONLESS = "1"
 
 IMPACT_VARIABLES = {
     "impact_time": ("time of impact", DIMENSIONLESS),
@@ -62,10 +61,6 @@ def scene_attributes(scene):
     return attrs
 
 
-def _var(dims, data, long_name, units=DIMENSIONLESS):
-    return xr.Variable(dims, data, {"long_name": long_name, "units": units})
-
-
 def simulation_dataset(scene, model, result, sample_times=None):
     """Wrap a RunResult in the contract Dataset."""
     imp = result.impacts
@@ -74,20 +69,20 @@ def simulation_dataset(scene, model, result, sample_times=None):
     for name, (long_name, units) in IMPACT_VARIABLES.items():
         if penalty:
             long_name = PENALTY_NAMES.get(name, long_name)
-        data_vars[name] = _var(("impact",), imp[:, IMPACT_COLUMNS[name]], long_name, units)
+        data_vars[name] = cf_variable(("impact",), imp[:, IMPACT_COLUMNS[name]], long_name, units)
     if penalty:
         for name, (long_name, units) in CONTACT_VARIABLES.items():
-            data_vars[name] = _var(("impact",), imp[:, IMPACT_COLUMNS[name]], long_name, units)
+            data_vars[name] = cf_variable(("impact",), imp[:, IMPACT_COLUMNS[name]], long_name, units)
     n = model.n_modes
-    data_vars["eta_final"] = _var(("mode",), result.eta, "modal displacement at the end of the run")
-    data_vars["eta_dot_final"] = _var(("mode",), result.deta, "modal velocity at the end of the run")
-    data_vars["natural_frequency"] = _var(("mode",), modal.frequencies(n), "natural frequency omega_j")
+    data_vars["eta_final"] = cf_variable(("mode",), result.eta, "modal displacement at the end of the run")
+    data_vars["eta_dot_final"] = cf_variable(("mode",), result.deta, "modal velocity at the end of the run")
+    data_vars["natural_frequency"] = cf_variable(("mode",), modal.frequencies(n), "natural frequency omega_j")
     active = np.zeros(n, dtype=np.int8)
     active[model.active] = 1
-    data_vars["mode_simulated"] = _var(("mode",), active, "1 if the mode was simulated, 0 if dropped as unexcitable")
+    data_vars["mode_simulated"] = cf_variable(("mode",), active, "1 if the mode was simulated, 0 if dropped as unexcitable")
     sticks = result.sticks
     for name, long_name in STICK_VARIABLES.items():
-        data_vars[name] = _var(("stick",), sticks[:, STICK_COLUMNS[name]], long_name)
+        data_vars[name] = cf_variable(("stick",), sticks[:, STICK_COLUMNS[name]], long_name)
     coords = {"mode": ("mode", np.arange(1, n + 1), {"long_name": "mode number j"})}
     if sample_times is not None:
         k = result.samples.shape[0]
@@ -96,16 +91,16 @@ def simulation_dataset(scene, model, result, sample_times=None):
         deta = np.full((sample_times.size, na), np.nan)
         eta[:k] = result.samples[:, :na]
         deta[:k] = result.samples[:, na:]
-        data_vars["w"] = _var(("time",), eta @ model.phi_impact, "displacement at the stop x_i")
-        data_vars["w_dot"] = _var(("time",), deta @ model.phi_impact, "velocity at the stop x_i")
-        data_vars["energy"] = _var(("time",), modal.energy(eta, deta, model.omega), "total modal energy")
+        data_vars["w"] = cf_variable(("time",), eta @ model.phi_impact, "displacement at the stop x_i")
+        data_vars["w_dot"] = cf_variable(("time",), deta @ model.phi_impact, "velocity at the stop x_i")
+        data_vars["energy"] = cf_variable(("time",), modal.energy(eta, deta, model.omega), "total modal energy")
         eta_all = np.zeros((sample_times.size, n))
         deta_all = np.zeros((sample_times.size, n))
         eta_all[:, model.active] = eta
         deta_all[:, model.active] = deta
-        data_vars["eta"] = _var(("time", "mode"), eta_all,
+        data_vars["eta"] = cf_variable(("time", "mode"), eta_all,
                                 "modal displacement eta_j (0 for dropped modes)")
-        data_vars["eta_dot"] = _var(("time", "mode"), deta_all,
+        data_vars["eta_dot"] = cf_variable(("time", "mode"), deta_all,
                                     "modal velocity eta_j' (0 for dropped modes)")
         coords["time"] = ("time", sample_times, {"long_name": "time", "units": DIMENSIONLESS})
 
