@@ -1,62 +1,61 @@
-"""Generic compiled time integrators: fixed-step ``rk4`` and adaptive ``dopri5``.
+"""The generic compiled driver: fixed-step ``rk4`` and adaptive ``dopri5`` through impacts,
+penalty contacts and sticking, as a phase machine.
 
-They integrate the modal equations as an ODE (no closed forms), for every impact law:
+The methods integrate the modal equations as an ODE (``steppers``: the vector field of each
+phase, the steps, the error control) for every impact law.  Events are found the honest ode45
+way -- a sign change of the event function between step ends -- located on the step's
+interpolant (``dense``) by safeguarded Newton, and the integration restarts from the event
+state:
 
-    eta'' + 2 zeta omega eta' + omega^2 eta = b sin(Omega t) - phi_i f,
-
-with f the penalty contact force K d^e (1 + c d'), d = g = phi_i . eta - 1 > 0, clipped to
-f >= 0 (Hunt-Crossley must not pull), and f = 0 in flight.  Events are found the honest
-ode45 way -- a sign change of the event function between step ends -- located on the step's
-interpolant (RK4: cubic Hermite from both ends' states and derivatives; DOPRI5: its 4th
-order continuous extension, Shampine's coefficients as in scipy's RK45), refined by
-safeguarded Newton on that interpolant, and the integration restarts from the event state:
-
-- flight, impulse/collocation: g up through 0 -> impact map (``impact.apply_impact``);
-- flight, penalty: g up through 0 -> contact entry; contact: g down through 0 -> exit;
-- held (sticking, R < 1): contact force lam = phi_i . a_free / U down through 0 -> release.
+- FLIGHT, impulse/collocation: g up through 0 -> impact map (``impact.apply_impact``);
+- FLIGHT, penalty: g up through 0 -> contact entry; CONTACT: g down through 0 -> exit;
+- HELD (sticking, R < 1): contact force lam = phi_i . a_free / U down through 0 -> release.
 
 A sign test between step ends can miss two crossings inside one step (grazing); that is the
 method's nature and is measured elsewhere (no certification here, unlike ``exact``).
 
-State vector y (length 2n + 4): eta, eta', then four integrated scalars W (work of the
-force), D (damping dissipation), Q (contact impulse, int f dt) and L (energy taken by the
-contact damper, int (f - K d^e) d' dt).  The scalars never enter the error control, so the
-steps are the same with the energy audit on or off.
+Sticking follows ``decisions``: after an impact, hold the beam on the stop when
+``holds_after_impact`` says so or the beam re-enters the stop within one step of leaving it,
+and only if lam > 0.  Held, the acceleration is the free one minus its component along phi_i
+(g'' = 0), integrated by the same method.
 
-Sticking follows ``exact``'s contact decision: after an impact, hold the beam on the stop when
-R == 0, or the pre-impact velocity is below chatter_velocity_tol times the velocity scale, or
-the next bounce would be shallower than penetration_tol, or the beam re-enters the stop within
-one step of leaving it -- and only if lam > 0.  Held, the acceleration is the free one minus its
-component along phi_i (so g'' = 0), integrated by the same method.
+The loop of ``run_integrator``::
 
-counters (float64, written): see ``records.COUNTER_NAMES``.  Kernels never raise: they return a
-status code of ``status``.
+    restart?  -> steppers.restart            (after an event: f afresh, dopri5's first step)
+    moving into the stop at the step start    -> event now (theta = 0)
+    else steppers.take_step -> rejected: again | _detect -> no event: _accept, grow_step
+    event: _event_state (interpolant at theta), stall check, then one handler:
+           _impact (-> _decide) | _decide | _release | _enter | _exit
+
+Per-scene constants (named tuples built once in Python, ``engine.integrators``):
+``steppers.Dynamics`` (the right-hand side), ``Law``, ``steppers.Method``, ``Tolerances``;
+per call ``Limits`` and ``Output`` (the buffers written).  Per-run state, returned by the phase
+functions: ``Cursor`` (time, gap, gap rate and held force at the step start; the state vector
+itself is ``Work.ya``), ``Mode`` (phase and contact-decision state), ``steppers.Control`` (the
+step-size controller), ``Hold`` (the impacts before sticking and the held interval),
+``Contact`` (the penalty contact in progress).  The tallies are written as they happen into
+``Output.counters`` through ``records``' named indices (counts as float64, exact below 2^53).
+Kernels never raise: they return a status code of ``status``.
 """
 
 import math
+from collections import namedtuple
 
 import numpy as np
 
+from . import records as rec
 from . import status as st
 from ._jit import inline_kernel, kernel
-from .events import newton_bisect_step
-from .decisions import (GAP_NOISE, MAX_CONTACT_DECISIONS, accumulation_point,
-                        holds_after_impact, project_to_stop)
-from . import records as rec
-from .records import write_record, write_stick
+from .decisions import (GAP_NOISE, accumulation_point, decision_status, holds_after_impact,
+                        project_to_stop, MAX_CONTACT_DECISIONS)
+from .dense import Functional, interpolate, locate, project, weights, evaluate
 from .flight import modal_energy
-from .impact import PENALTY, apply_impact
+from .impact import apply_impact
+from .records import write_record, write_stick
+from .steppers import (CONTACT, FLIGHT, HELD, N_AUX, RK4, Control, Step, grow_step, restart,
+                       rk4_advance, take_step)
 
-RK4 = 0
-DOPRI5 = 1
-METHOD_CODES = {"rk4": RK4, "dopri5": DOPRI5}
-
-FLIGHT = 0                 # phases
-CONTACT = 1
-HELD = 2
-
-N_AUX = 4                  # W, D, Q, L after eta and eta'
-MAX_ROOT_ITERATIONS = 200
+_EPS4 = 4.0 * 2.220446049250313e-16
 
 # events handled after a step (or at once)
 _EV_NONE = 0
@@ -66,265 +65,111 @@ _EV_ENTRY = 3
 _EV_EXIT = 4
 _EV_RELEASE = 5
 
-# Dormand-Prince 5(4): error weights (5th minus 4th order) and the dense-output matrix P
-# (rows K1..K7, columns theta^1..theta^4), as in scipy.integrate RK45.
-_DP_E = np.array([-71.0 / 57600.0, 0.0, 71.0 / 16695.0, -71.0 / 1920.0, 17253.0 / 339200.0,
-                  -22.0 / 525.0, 1.0 / 40.0])
-_DP_P = np.array([
-    [1.0, -8048581381.0 / 2820520608.0, 8663915743.0 / 2820520608.0,
-     -12715105075.0 / 11282082432.0],
-    [0.0, 0.0, 0.0, 0.0],
-    [0.0, 131558114200.0 / 32700410799.0, -68118460800.0 / 10900136933.0,
-     87487479700.0 / 32700410799.0],
-    [0.0, -1754552775.0 / 470086768.0, 14199869525.0 / 1410260304.0,
-     -10690763975.0 / 1880347072.0],
-    [0.0, 127303824393.0 / 49829197408.0, -318862633887.0 / 49829197408.0,
-     701980252875.0 / 199316789632.0],
-    [0.0, -282668133.0 / 205662961.0, 2019193451.0 / 616988883.0,
-     -1453857185.0 / 822651844.0],
-    [0.0, 40617522.0 / 29380423.0, -110615467.0 / 29380423.0, 69997945.0 / 29380423.0],
-])
+Law = namedtuple("Law", ("code", "restitution", "collocation", "penalty"))
+"""The impact law: its code (``impact.LAW_CODES``), R, the collocation velocity map ((0, 0)
+for the other laws) and whether contact is a penalty phase instead of a map."""
 
+Tolerances = namedtuple("Tolerances", ("penetration", "time_rtol", "chatter_velocity"))
+"""solver.penetration_tol, time_rtol (event times), chatter_velocity_tol (``decisions``)."""
 
-@inline_kernel
-def _rhs(t, y, dy, phase, rp):
-    """dy = f(t, y) in the given phase; rp = (n, w2, dec2, phi, b, forced, Omega, U, K, e,
-    c, audit).  The forcing sine is evaluated once."""
-    n, w2, dec2, phi, b, forced, om, unit_u, stiff, expo, cdamp, audit = rp
-    s = math.sin(om * t) if forced else 0.0
-    for j in range(n):
-        v = y[n + j]
-        a = -dec2[j] * v - w2[j] * y[j]
-        if forced:
-            a += b[j] * s
-        dy[j] = v
-        dy[n + j] = a
-    q = 2 * n
-    if phase == CONTACT:
-        d = -1.0
-        dd = 0.0
-        for j in range(n):
-            d += phi[j] * y[j]
-            dd += phi[j] * y[n + j]
-        if expo == 1.0 and cdamp == 0.0:
-            # linear spring: K d also for d < 0 inside a stage (the smooth extension keeps
-            # the order up to the exit event, which is located at d = 0)
-            el = stiff * d
-            f = el
-        else:
-            dp = d if d > 0.0 else 0.0
-            el = stiff * dp if expo == 1.0 else stiff * dp ** expo
-            f = el * (1.0 + cdamp * dd)
-            if f < 0.0:
-                f = 0.0
-        for j in range(n):
-            dy[n + j] -= phi[j] * f
-        dy[q + 2] = f
-        dy[q + 3] = (f - el) * dd
-    else:
-        dy[q + 2] = 0.0
-        dy[q + 3] = 0.0
-        if phase == HELD:
-            pa = 0.0
-            for j in range(n):
-                pa += phi[j] * dy[n + j]
-            c = pa / unit_u
-            for j in range(n):
-                dy[n + j] -= phi[j] * c
-    if audit:
-        pw = 0.0
-        pd = 0.0
-        for j in range(n):
-            v = y[n + j]
-            pw += b[j] * v
-            pd += dec2[j] * v * v
-        dy[q] = pw * s
-        dy[q + 1] = pd
-    else:
-        dy[q] = 0.0
-        dy[q + 1] = 0.0
+Limits = namedtuple("Limits", ("t_end", "t_record", "max_impacts", "max_steps"))
+"""Where a call stops, from when impacts are recorded, and the impacts and steps it may take."""
 
+Output = namedtuple("Output", ("sample_times", "samples", "impacts", "sticks", "counters"))
+"""What a call writes: (eta, eta') at sample_times, the impact/contact and sticking rows
+(``records``), the counters (``records.COUNTER_NAMES``)."""
 
-@inline_kernel
-def _rk4_advance(t, h, ya, k1, k2, k3, k4, ytmp, out, phase, rp):
-    """One classical RK4 step of length h from (t, ya) with k1 = f(t, ya) given."""
-    m = ya.shape[0]
-    hh = 0.5 * h
-    for i in range(m):
-        ytmp[i] = ya[i] + hh * k1[i]
-    _rhs(t + hh, ytmp, k2, phase, rp)
-    for i in range(m):
-        ytmp[i] = ya[i] + hh * k2[i]
-    _rhs(t + hh, ytmp, k3, phase, rp)
-    for i in range(m):
-        ytmp[i] = ya[i] + h * k3[i]
-    _rhs(t + h, ytmp, k4, phase, rp)
-    h6 = h / 6.0
-    for i in range(m):
-        out[i] = ya[i] + h6 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
+Work = namedtuple("Work", ("V", "ya", "fa", "yb", "fb", "ye", "ytmp", "ftmp", "collision",
+                           "wv", "dwv", "proj", "proj2", "zeros"))
+"""Scratch of one run: V the step's vectors (rk4: ya, fa, yb, fb, k2, k3, k4; dopri5: ya,
+K1..K7), the step ends and their derivatives (views of V), the event state ye, stage and
+collision scratch, the interpolant's weights and the event functionals' projections."""
 
+Cursor = namedtuple("Cursor", ("t", "gap", "rate", "force"))
+"""Where the integration stands: time, gap g, its rate g' and (HELD) the contact force lam."""
 
-@inline_kernel
-def _dp_step(t, h, V, yb, ytmp, phase, rp, n2, rtol, atol):
-    """One Dormand-Prince step from (t, V[0]) with V[1] = K1; fills V[2..7] (K2..K7, K7 =
-    f(t + h, yb)) and yb; returns Hairer's error norm over the first n2 components."""
-    ya = V[0]
-    k1 = V[1]
-    k2 = V[2]
-    k3 = V[3]
-    k4 = V[4]
-    k5 = V[5]
-    k6 = V[6]
-    k7 = V[7]
-    m = ya.shape[0]
-    for i in range(m):
-        ytmp[i] = ya[i] + h * (0.2 * k1[i])
-    _rhs(t + 0.2 * h, ytmp, k2, phase, rp)
-    for i in range(m):
-        ytmp[i] = ya[i] + h * (3.0 / 40.0 * k1[i] + 9.0 / 40.0 * k2[i])
-    _rhs(t + 0.3 * h, ytmp, k3, phase, rp)
-    for i in range(m):
-        ytmp[i] = ya[i] + h * (44.0 / 45.0 * k1[i] - 56.0 / 15.0 * k2[i] + 32.0 / 9.0 * k3[i])
-    _rhs(t + 0.8 * h, ytmp, k4, phase, rp)
-    for i in range(m):
-        ytmp[i] = ya[i] + h * (19372.0 / 6561.0 * k1[i] - 25360.0 / 2187.0 * k2[i]
-                               + 64448.0 / 6561.0 * k3[i] - 212.0 / 729.0 * k4[i])
-    _rhs(t + 8.0 / 9.0 * h, ytmp, k5, phase, rp)
-    for i in range(m):
-        ytmp[i] = ya[i] + h * (9017.0 / 3168.0 * k1[i] - 355.0 / 33.0 * k2[i]
-                               + 46732.0 / 5247.0 * k3[i] + 49.0 / 176.0 * k4[i]
-                               - 5103.0 / 18656.0 * k5[i])
-    _rhs(t + h, ytmp, k6, phase, rp)
-    for i in range(m):
-        yb[i] = ya[i] + h * (35.0 / 384.0 * k1[i] + 500.0 / 1113.0 * k3[i]
-                             + 125.0 / 192.0 * k4[i] - 2187.0 / 6784.0 * k5[i]
-                             + 11.0 / 84.0 * k6[i])
-    _rhs(t + h, yb, k7, phase, rp)
-    acc = 0.0
-    for i in range(n2):
-        e = h * (_DP_E[0] * k1[i] + _DP_E[2] * k3[i] + _DP_E[3] * k4[i] + _DP_E[4] * k5[i]
-                 + _DP_E[5] * k6[i] + _DP_E[6] * k7[i])
-        sc = atol + rtol * max(abs(ya[i]), abs(yb[i]))
-        r = e / sc
-        acc += r * r
-    return math.sqrt(acc / n2)
+Mode = namedtuple("Mode", ("phase", "leaving", "decisions"))
+"""The phase (steppers.FLIGHT, CONTACT, HELD); ``leaving`` the stop (just after an impact,
+decision or release: a new contact within this step is a contact decision, not an impact);
+``decisions`` taken in a row without the beam getting clear."""
 
+Hold = namedtuple("Hold", ("last_impact", "impact_before", "start", "force_start"))
+"""The last two impact times (for ``accumulation_point``), the reported start and the
+contact force at the start of the held interval."""
 
-@inline_kernel
-def _rms_scaled(x, y0, n2, rtol, atol):
-    acc = 0.0
-    for i in range(n2):
-        r = x[i] / (atol + rtol * abs(y0[i]))
-        acc += r * r
-    return math.sqrt(acc / n2)
+Contact = namedtuple("Contact", ("start", "velocity", "energy", "impulse", "depth"))
+"""The penalty contact in progress: entry time, velocity and energy, Q at entry (the
+impulse is its growth), largest penetration so far."""
 
 
 @kernel
-def _initial_step(t, ya, fa, ytmp, ftmp, phase, rp, n2, rtol, atol, h_max):
-    """Hairer's starting step for an order-4 error estimator (scipy's select_initial_step)."""
-    d0 = _rms_scaled(ya, ya, n2, rtol, atol)
-    d1 = _rms_scaled(fa, ya, n2, rtol, atol)
-    h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
-    h0 = min(h0, h_max)
-    for i in range(ya.shape[0]):
-        ytmp[i] = ya[i] + h0 * fa[i]
-    _rhs(t + h0, ytmp, ftmp, phase, rp)
-    acc = 0.0
-    for i in range(n2):
-        r = (ftmp[i] - fa[i]) / (atol + rtol * abs(ya[i]))
-        acc += r * r
-    d2 = math.sqrt(acc / n2) / h0
-    if d1 <= 1e-15 and d2 <= 1e-15:
-        h1 = max(1e-6, h0 * 1e-3)
-    else:
-        h1 = (0.01 / max(d1, d2)) ** 0.2
-    h = min(100.0 * h0, h1, h_max)
-    if not h > 0.0:          # nan from a non-finite derivative: let the step loop report it
-        h = h0
-    return h
-
-
-@inline_kernel
-def _weights(method, theta, h, w, dw):
-    """Interpolant y(theta) = sum_m w[m] V[m] on the last step, and dw = d w / d theta."""
-    if method == RK4:
-        t2 = theta * theta
-        t3 = t2 * theta
-        w[0] = 2.0 * t3 - 3.0 * t2 + 1.0
-        w[1] = h * (t3 - 2.0 * t2 + theta)
-        w[2] = -2.0 * t3 + 3.0 * t2
-        w[3] = h * (t3 - t2)
-        dw[0] = 6.0 * t2 - 6.0 * theta
-        dw[1] = h * (3.0 * t2 - 4.0 * theta + 1.0)
-        dw[2] = -6.0 * t2 + 6.0 * theta
-        dw[3] = h * (3.0 * t2 - 2.0 * theta)
-        return 4
-    w[0] = 1.0
-    dw[0] = 0.0
-    for k in range(7):
-        p = _DP_P[k]
-        w[k + 1] = h * theta * (p[0] + theta * (p[1] + theta * (p[2] + theta * p[3])))
-        dw[k + 1] = h * (p[0] + theta * (2.0 * p[1] + theta * (3.0 * p[2] + theta * 4.0 * p[3])))
-    return 8
-
-
-@inline_kernel
-def _interp(V, nv, w, out, count):
-    for i in range(count):
-        acc = 0.0
-        for q in range(nv):
-            acc += w[q] * V[q, i]
-        out[i] = acc
-
-
-@inline_kernel
-def _project(V, nv, alpha, beta, n, proj):
-    """proj[m] = alpha . V[m, :n] + beta . V[m, n:2n] (a linear functional of each vector)."""
-    for q in range(nv):
-        acc = 0.0
-        for j in range(n):
-            acc += alpha[j] * V[q, j] + beta[j] * V[q, n + j]
-        proj[q] = acc
-
-
-@inline_kernel
-def _functional(method, theta, h, t_a, proj, gamma, delta, om, w, dw):
-    """(value, d value / d theta) of sum w proj + gamma sin(Omega t) + delta on the step."""
-    nv = _weights(method, theta, h, w, dw)
-    f = delta
-    df = 0.0
-    for q in range(nv):
-        f += w[q] * proj[q]
-        df += dw[q] * proj[q]
-    if gamma != 0.0:
-        arg = om * (t_a + theta * h)
-        f += gamma * math.sin(arg)
-        df += gamma * om * h * math.cos(arg)
-    return f, df
-
-
-@kernel
-def _locate(lo, hi, f_lo, f_hi, method, h, t_a, proj, gamma, delta, om, noise, xtol, w, dw):
-    """Root theta in [lo, hi] of the functional on the interpolant, f_lo and f_hi of opposite
-    signs (f_lo != 0): safeguarded Newton; returns (theta, iterations, converged)."""
-    x = lo - f_lo * (hi - lo) / (f_hi - f_lo)
-    if not (lo <= x <= hi):
-        x = 0.5 * (lo + hi)
-    neg_lo = f_lo < 0.0
-    for it in range(MAX_ROOT_ITERATIONS):
-        f, df = _functional(method, x, h, t_a, proj, gamma, delta, om, w, dw)
-        if abs(f) <= noise:
-            return x, it + 1, True
-        if (f < 0.0) == neg_lo:
-            lo = x
+def run_integrator(dyn, law, method, tol, limits, out, eta, deta, t_start):
+    """Integrate from (eta, deta) at t_start to limits.t_end or a stopping status.  On return
+    eta/deta hold the state at counters[T_REACHED]; impacts[:RECORDED] the records
+    (IMPACT_FIELDS; penalty: one per contact, an unfinished one included, with impulse =
+    -int f dt, the sign convention of the impact laws' (v+ - v-)/U and of exact),
+    sticks[:STICKS] the held intervals, samples[:SAMPLES] (eta, eta') at sample_times."""
+    w = _workspace(eta.shape[0], method.code)
+    counters = out.counters
+    cur, mode, contact = _start(dyn, law, out, eta, deta, t_start, w)
+    ctl = Control(method.dt, False, False, True)
+    hold = Hold(-math.inf, -math.inf, t_start, 0.0)
+    stall = 0
+    t_last_event = -math.inf
+    status = st.OK
+    while cur.t < limits.t_end:
+        if ctl.restart:
+            ctl = restart(dyn, method, limits.t_end, cur.t, mode.phase, mode.decisions, ctl,
+                          w, counters)
+        if mode.phase == FLIGHT and cur.gap >= 0.0 and cur.rate > 0.0:
+            # touching the stop and moving into it: the event is now
+            ev = _EV_ENTRY if law.penalty else _EV_IMPACT
+            theta = 0.0
+            step = Step(method.code, cur.t, 0.0, cur.t, 0.0)
         else:
-            hi = x
-        xn = newton_bisect_step(x, f, df, lo, hi)
-        if abs(xn - x) <= xtol or hi - lo <= xtol:
-            return xn, it + 1, True
-        x = xn
-    return x, MAX_ROOT_ITERATIONS, False
+            status, accepted, ctl, step = take_step(dyn, method, limits.t_end,
+                                                    limits.max_steps, cur.t, mode.phase,
+                                                    mode.decisions, ctl, w, counters)
+            if status != st.OK:
+                break
+            if not accepted:
+                continue
+            status, ev, theta, end, contact = _detect(dyn, law, tol, cur, mode, contact, step,
+                                                      w, counters)
+            if status != st.OK:
+                break
+            if ev == _EV_NONE:
+                cur, mode = _accept(dyn, end, mode, step, w, out)
+                ctl = grow_step(step, ctl)
+                continue
+        t_ev = _event_state(dyn, theta, step, mode.phase, w, out)
+        if t_ev <= t_last_event:
+            stall += 1
+            if stall > MAX_CONTACT_DECISIONS:
+                status = st.CHATTER
+                break
+        else:
+            stall = 0
+        t_last_event = t_ev
+        if ev == _EV_IMPACT:
+            status, ev, cur, mode, hold = _impact(dyn, law, tol, limits, cur, mode, hold, t_ev,
+                                                  w, out)
+        if ev == _EV_DECISION:
+            status, cur, mode, hold = _decide(dyn, law, cur, mode, hold, w, out)
+        elif ev == _EV_RELEASE:
+            cur, mode = _release(dyn, cur, hold, t_ev, w, out)
+        elif ev == _EV_ENTRY:
+            status, cur, mode, contact = _enter(dyn, limits, cur, mode, contact, t_ev, w, out)
+        elif ev == _EV_EXIT:
+            status, cur, mode = _exit(dyn, limits, cur, mode, contact, t_ev, w, out)
+        if status != st.OK:
+            break
+        ctl = Control(ctl.h, ctl.last_rejected, ctl.nonfinite, True)
+    _finish(dyn, limits.t_record, cur, mode, hold, contact, eta, deta, w, out)
+    return status
 
+
+# --- small pieces of state arithmetic
 
 @inline_kernel
 def _dot(a, y, off, n):
@@ -343,471 +188,413 @@ def _abs_dot(a, y, off, n):
 
 
 @inline_kernel
-def _free_gap_acc(t, y, n, w2, dec2, phi, pb, forced, om):
+def _free_gap_acc(t, y, dyn):
     """phi . a_free(t, y) (the gap curvature in flight; U times the held contact force)."""
+    w2 = dyn.w2
+    dec2 = dyn.dec2
+    phi = dyn.phi
+    n = w2.shape[0]
     s = 0.0
     for j in range(n):
         s -= phi[j] * (dec2[j] * y[n + j] + w2[j] * y[j])
-    if forced:
-        s += pb * math.sin(om * t)
+    if dyn.forced:
+        s += dyn.phi_force * math.sin(dyn.forcing_omega * t)
     return s
 
 
 @inline_kernel
-def _energy(y, n, omega):
-    return modal_energy(y[:n], y[n:2 * n], omega)
+def _energy(y, dyn):
+    n = dyn.omega.shape[0]
+    return modal_energy(y[:n], y[n:2 * n], dyn.omega)
+
+
+@inline_kernel
+def _copy(src, dst):
+    for i in range(dst.shape[0]):
+        dst[i] = src[i]
+
+
+# --- start, sampling, end
+
+@inline_kernel
+def _workspace(n, method):
+    m = 2 * n + N_AUX
+    V = np.zeros((8, m))
+    yb = V[2] if method == RK4 else np.zeros(m)
+    fb = V[3] if method == RK4 else V[7]
+    return Work(V, V[0], V[1], yb, fb, np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(n),
+                np.zeros(8), np.zeros(8), np.zeros(8), np.zeros(8), np.zeros(n))
+
+
+@inline_kernel
+def _open_contact(dyn, t, gap, rate, y, counters):
+    """A penalty contact starts at (t, y): counted as an impact, its entry values kept."""
+    q = 2 * dyn.omega.shape[0]
+    contact = Contact(t, rate, _energy(y, dyn), y[q + 2], max(gap, 0.0))
+    counters[rec.IMPACTS] += 1
+    counters[rec.MIN_IMPACT_VELOCITY] = min(counters[rec.MIN_IMPACT_VELOCITY], rate)
+    return contact
 
 
 @kernel
-def run_integrator(method, omega, decay, phi_i, b, forcing_omega, forced,
-                   law, restitution, colloc, unit_u, stiffness, exponent, contact_damping,
-                   eta, deta, t_start, t_end, t_record, sample_times, samples, impacts, sticks,
-                   dt, rtol, atol, max_step, penetration_tol, time_rtol, chatter_velocity_tol,
-                   max_impacts, max_steps, audit, counters):
-    """Integrate from (eta, deta) at t_start to t_end or a stopping status (``rk4`` with
-    ``method`` = RK4 and fixed step ``dt``; ``dopri5`` with ``method`` = DOPRI5 and rtol, atol,
-    max_step).  On return eta/deta hold the state at counters[0]; impacts[:counters[2]] the
-    records (IMPACT_FIELDS; penalty: one per contact, an unfinished one included, with
-    impulse = -int f dt, the sign convention of the impact laws' (v+ - v-)/U and of exact),
-    sticks[:counters[9]] the held intervals, samples[:counters[3]] (eta, eta') at
-    sample_times.  ``audit`` integrates the work of the force and the damping dissipation.
-    """
-    n = omega.shape[0]
-    n2 = 2 * n
-    m = n2 + N_AUX
-    q = n2
-    cap = impacts.shape[0]
-    stick_cap = sticks.shape[0]
-    n_samples = sample_times.shape[0]
-    penalty = law == PENALTY
-    w2 = omega * omega
-    dec2 = 2.0 * decay
-    zeros = np.zeros(n)
-    alpha_l = -w2 * phi_i
-    beta_l = -dec2 * phi_i
-    pb = 0.0
-    if forced:
-        for j in range(n):
-            pb += phi_i[j] * b[j]
-    rp = (n, w2, dec2, phi_i, b, forced, forcing_omega, unit_u, stiffness, exponent,
-          contact_damping, audit)
-    t_scale = 1.0 / omega.max()
-    eps4 = 4.0 * 2.220446049250313e-16
-
-    V = np.zeros((8, m))       # rk4: ya, fa, yb, fb, k2, k3, k4 ; dopri5: ya, K1..K7
-    ya = V[0]
-    fa = V[1]
-    yb = V[2] if method == RK4 else np.zeros(m)
-    fb = V[3] if method == RK4 else V[7]
-    ye = np.zeros(m)           # event state
-    ytmp = np.zeros(m)
-    ftmp = np.zeros(m)
-    work_c = np.zeros(n)
-    wv = np.zeros(8)
-    dwv = np.zeros(8)
-    proj = np.zeros(8)
-    proj2 = np.zeros(8)
+def _start(dyn, law, out, eta, deta, t_start, w):
+    """Counters reset, the state loaded, the samples at or before t_start written; a penalty
+    run that starts inside the stop (resumed or continued) starts in a contact."""
+    counters = out.counters
+    for i in range(rec.N_COUNTERS):
+        counters[i] = rec.COUNTER_DEFAULTS[i]
+    n = eta.shape[0]
+    ya = w.ya
     for j in range(n):
         ya[j] = eta[j]
         ya[n + j] = deta[j]
-
-    t_a = t_start
-    phase = FLIGHT
-    g_a = _dot(phi_i, ya, 0, n) - 1.0
-    dg_a = _dot(phi_i, ya, n, n)
-    lam_a = 0.0
-    need_f = True
-    h_ctrl = dt
-    h_max = max_step
-    last_rejected = False
-    nonfinite_reject = False
-    leaving = False
-    decisions = 0
-    stall = 0
-    t_last_event = -math.inf
-    t_imp1 = -math.inf
-    t_imp2 = -math.inf
-    lam_start = 0.0
-    stick_reported = t_start
-    c_start = 0.0              # penalty contact in progress
-    c_v = 0.0
-    c_e = 0.0
-    c_q = 0.0
-    maxpen = 0.0
-
-    n_impacts = 0
-    n_rec = 0
-    n_stick = 0
-    steps = 0
-    rejected = 0
-    evals = 0
-    root_iters = 0
-    min_v = math.inf
-    lost = 0.0
-    status = st.OK
-
+    phi = dyn.phi
+    gap = _dot(phi, ya, 0, n) - 1.0
+    rate = _dot(phi, ya, n, n)
     k = 0
-    while k < n_samples and sample_times[k] <= t_a:
-        for i in range(n2):
-            samples[k, i] = ya[i]
+    times = out.sample_times
+    while k < times.shape[0] and times[k] <= t_start:
+        for i in range(2 * n):
+            out.samples[k, i] = ya[i]
         k += 1
+    counters[rec.SAMPLES] = k
+    contact = Contact(0.0, 0.0, 0.0, 0.0, 0.0)
+    mode = Mode(FLIGHT, False, 0)
+    if law.penalty and gap > GAP_NOISE * (1.0 + _abs_dot(phi, ya, 0, n)):
+        contact = _open_contact(dyn, t_start, gap, rate, ya, counters)
+        mode = Mode(CONTACT, False, 0)
+    return Cursor(t_start, gap, rate, 0.0), mode, contact
 
-    if penalty and g_a > GAP_NOISE * (1.0 + _abs_dot(phi_i, ya, 0, n)):
-        # starts inside the stop (a resumed or continued run): a contact from t_start
-        phase = CONTACT
-        c_start = t_a
-        c_v = dg_a
-        c_e = _energy(ya, n, omega)
-        c_q = ya[q + 2]
-        maxpen = g_a
-        n_impacts += 1
-        min_v = min(min_v, dg_a)
 
-    while t_a < t_end:
-        if need_f:
-            _rhs(t_a, ya, fa, phase, rp)
-            evals += 1
-            need_f = False
-            if method == DOPRI5:
-                # restart after an event: FSAL is void, the step is guessed afresh (shortened
-                # after repeated contact decisions, like rk4's, so that the beam creeps on)
-                h_ctrl = _initial_step(t_a, ya, fa, ytmp, ftmp, phase, rp, n2, rtol, atol,
-                                       min(h_max, t_end - t_a))
-                evals += 1
-                if decisions >= 2:
-                    h_ctrl *= 0.25 ** (decisions - 1)
-        ev = _EV_NONE
-        theta = 0.0
-        h = 0.0
-        err = 0.0
-        t_b = t_a
-        if phase == FLIGHT and g_a >= 0.0 and dg_a > 0.0:
-            # touching the stop and moving into it: the event is now
-            ev = _EV_ENTRY if penalty else _EV_IMPACT
-        else:
-            if steps + rejected >= max_steps:
-                status = st.MAX_STEPS
-                break
-            if method == RK4:
-                h = dt * (0.25 ** (decisions - 1) if decisions >= 2 else 1.0)
-            else:
-                h = min(h_ctrl, h_max)
-            if h >= t_end - t_a:
-                h = t_end - t_a
-                t_b = t_end
-            else:
-                t_b = t_a + h
-            if not t_b > t_a:
-                # the step size underflowed (the error control cannot make progress at this
-                # time): reported as nonfinite when the rejections were for non-finite
-                # values, as chatter when contact decisions shrank it, else as max_steps
-                if nonfinite_reject:
-                    status = st.NONFINITE
-                elif decisions >= 2:
-                    status = st.CHATTER
-                else:
-                    status = st.MAX_STEPS
-                break
-            if method == RK4:
-                _rk4_advance(t_a, h, ya, fa, V[4], V[5], V[6], ytmp, yb, phase, rp)
-                _rhs(t_b, yb, fb, phase, rp)
-                evals += 4
-            else:
-                err = _dp_step(t_a, h, V, yb, ytmp, phase, rp, n2, rtol, atol)
-                evals += 6
-                if not err <= 1.0:
-                    rejected += 1
-                    nonfinite_reject = not math.isfinite(err)
-                    fac = 0.2 if nonfinite_reject else max(0.2, 0.9 * err ** -0.2)
-                    h_ctrl = h * fac
-                    last_rejected = True
-                    continue
-                nonfinite_reject = False
-            steps += 1
-            g_b = _dot(phi_i, yb, 0, n) - 1.0
-            dg_b = _dot(phi_i, yb, n, n)
-            if not (math.isfinite(g_b) and math.isfinite(dg_b)
-                    and math.isfinite(_energy(yb, n, omega))):
-                status = st.NONFINITE
-                break
-            # --- event detection on [t_a, t_b]
-            noise_g = GAP_NOISE * (1.0 + _abs_dot(phi_i, ya, 0, n))
-            xtol = max(time_rtol * (abs(t_a) + t_scale) / h, eps4)
-            lam_b = 0.0
-            if phase == FLIGHT:
-                rigid = not penalty
-                into = g_b > 0.0
-                if rigid and leaving and g_b <= GAP_NOISE * (1.0 + _abs_dot(phi_i, yb, 0, n)):
-                    into = False           # rounding just after an impact, not a new one
-                if into and g_a < 0.0 and not (rigid and leaving):
-                    nv = _weights(method, 0.0, h, wv, dwv)
-                    _project(V, nv, phi_i, zeros, n, proj)
-                    theta, its, ok = _locate(0.0, 1.0, g_a, g_b, method, h, t_a, proj, 0.0,
-                                             -1.0, forcing_omega, noise_g, xtol, wv, dwv)
-                    root_iters += its
-                    if not ok:
-                        status = st.ROOT_FAILED
-                        break
-                    ev = _EV_ENTRY if penalty else _EV_IMPACT
-                elif into:
-                    # at the step start (theta = 0): a penalty contact re-entered at once, or
-                    # a rigid stop re-entered within one step of leaving it (contact decision)
-                    ev = _EV_ENTRY if penalty else _EV_DECISION
-            elif phase == CONTACT:
-                exiting = g_b <= 0.0
-                th_lo = 0.0
-                g_lo = g_a
-                if dg_a > 0.0 and dg_b <= 0.0:
-                    # deepest point inside the step: g' down through 0
-                    nv = _weights(method, 0.0, h, wv, dwv)
-                    _project(V, nv, zeros, phi_i, n, proj2)
-                    _project(V, nv, phi_i, zeros, n, proj)
-                    noise_d = GAP_NOISE * (abs(dg_a) + _abs_dot(phi_i, ya, n, n))
-                    th_m, its, ok = _locate(0.0, 1.0, dg_a, dg_b, method, h, t_a, proj2, 0.0,
-                                            0.0, forcing_omega, noise_d, xtol, wv, dwv)
-                    root_iters += its
-                    g_m, _ = _functional(method, th_m, h, t_a, proj, 0.0, -1.0,
-                                         forcing_omega, wv, dwv)
-                    if g_m > maxpen:
-                        maxpen = g_m
-                    if exiting and g_a <= 0.0:
-                        th_lo = th_m       # entered at the step start: exit after the deepest
-                        g_lo = g_m
-                if exiting:
-                    ev = _EV_EXIT
-                    if g_lo > 0.0:
-                        nv = _weights(method, 0.0, h, wv, dwv)
-                        _project(V, nv, phi_i, zeros, n, proj)
-                        theta, its, ok = _locate(th_lo, 1.0, g_lo, g_b, method, h, t_a, proj,
-                                                 0.0, -1.0, forcing_omega, noise_g, xtol, wv,
-                                                 dwv)
-                        root_iters += its
-                        if not ok:
-                            status = st.ROOT_FAILED
-                            break
-                    # else: never inside the stop on this step: the exit is at its start
-                elif g_b > maxpen:
-                    maxpen = g_b
-            else:  # HELD
-                lam_b = _free_gap_acc(t_b, yb, n, w2, dec2, phi_i, pb, forced,
-                                      forcing_omega) / unit_u
-                if lam_b <= 0.0:
-                    nv = _weights(method, 0.0, h, wv, dwv)
-                    _project(V, nv, alpha_l, beta_l, n, proj)
-                    noise_l = GAP_NOISE * (_abs_dot(alpha_l, ya, 0, n)
-                                           + _abs_dot(beta_l, ya, n, n) + abs(pb))
-                    theta, its, ok = _locate(0.0, 1.0, lam_a * unit_u, lam_b * unit_u, method, h,
-                                             t_a, proj, pb if forced else 0.0, 0.0,
-                                             forcing_omega, noise_l, xtol, wv, dwv)
-                    root_iters += its
-                    if not ok:
-                        status = st.ROOT_FAILED
-                        break
-                    ev = _EV_RELEASE
-            if ev == _EV_NONE:
-                # accept the step
-                while k < n_samples and sample_times[k] <= t_b:
-                    nv = _weights(method, (sample_times[k] - t_a) / h, h, wv, dwv)
-                    _interp(V, nv, wv, samples[k], n2)
-                    k += 1
-                for i in range(m):
-                    ya[i] = yb[i]
-                    fa[i] = fb[i]
-                t_a = t_b
-                g_a = g_b
-                dg_a = dg_b
-                lam_a = lam_b
-                if (phase == FLIGHT and leaving
-                        and g_a < -GAP_NOISE * (1.0 + _abs_dot(phi_i, ya, 0, n))):
-                    leaving = False
-                    decisions = 0
-                if method == DOPRI5:
-                    fac = 10.0 if err == 0.0 else min(10.0, 0.9 * err ** -0.2)
-                    if last_rejected:
-                        fac = min(fac, 1.0)
-                    h_ctrl = h * max(fac, 0.2)
-                    last_rejected = False
-                continue
-        # --- an event at t_a + theta h (theta = 0: at the start of the step, state ya)
-        if ev == _EV_DECISION:
-            t_ev = t_a
-            for i in range(m):
-                ye[i] = ya[i]
-        else:
-            t_ev = t_a + theta * h
-            if theta <= 0.0:
-                t_ev = t_a
-                for i in range(m):
-                    ye[i] = ya[i]
-            else:
-                while k < n_samples and sample_times[k] <= t_ev:
-                    nv = _weights(method, (sample_times[k] - t_a) / h, h, wv, dwv)
-                    _interp(V, nv, wv, samples[k], n2)
-                    k += 1
-                if method == RK4:
-                    # the event state is an RK4 state: one step of the shortened length
-                    _rk4_advance(t_a, theta * h, ya, fa, V[4], V[5], V[6], ytmp, ye, phase, rp)
-                    evals += 3
-                else:
-                    nv = _weights(method, theta, h, wv, dwv)
-                    _interp(V, nv, wv, ye, m)
-        if t_ev <= t_last_event:
-            stall += 1
-            if stall > MAX_CONTACT_DECISIONS:
-                status = st.CHATTER
-                break
-        else:
-            stall = 0
-        t_last_event = t_ev
-        if ev == _EV_IMPACT:
-            v_minus = _dot(phi_i, ye, n, n)
-            if v_minus > 0.0:
-                if t_ev >= t_record and n_rec >= cap:
-                    status = st.CAPACITY
-                    for i in range(m):
-                        ya[i] = ye[i]
-                    t_a = t_ev
-                    break
-                e_minus = _energy(ye, n, omega)
-                p = apply_impact(law, ye[n:n2], phi_i, unit_u, restitution, colloc, work_c,
-                                 v_minus)
-                v_plus = _dot(phi_i, ye, n, n)
-                e_plus = _energy(ye, n, omega)
-                if t_ev >= t_record:
-                    write_record(impacts, n_rec, t_ev, v_minus, v_plus, e_minus, e_plus, p,
-                                 0.0, 0.0)
-                    n_rec += 1
-                n_impacts += 1
-                t_imp2 = t_imp1
-                t_imp1 = t_ev
-                lost += e_minus - e_plus
-                min_v = min(min_v, v_minus)
-                for i in range(m):
-                    ya[i] = ye[i]
-                t_a = t_ev
-                g_a = _dot(phi_i, ya, 0, n) - 1.0
-                dg_a = v_plus
-                leaving = True
-                need_f = True
-                if n_impacts >= max_impacts:
-                    status = st.MAX_IMPACTS
-                    break
-                curv = abs(_free_gap_acc(t_a, ya, n, w2, dec2, phi_i, pb, forced,
-                                         forcing_omega))
-                if not holds_after_impact(restitution, v_minus, e_minus, curv, unit_u,
-                                          chatter_velocity_tol, penetration_tol):
-                    decisions = 0
-                    continue
-            else:
-                # touching without approach velocity: no impact, decide
-                for i in range(m):
-                    ya[i] = ye[i]
-                t_a = t_ev
-            ev = _EV_DECISION
-        if ev == _EV_DECISION:
-            decisions += 1
-            if decisions > MAX_CONTACT_DECISIONS:
-                status = st.CHATTER
-                break
-            if n_stick >= stick_cap:
-                status = st.CAPACITY
-                break
-            lost += project_to_stop(ya[:n], ya[n:n2], phi_i, unit_u, omega)
-            g_a = 0.0
-            dg_a = 0.0
-            leaving = True
-            need_f = True
-            lam = _free_gap_acc(t_a, ya, n, w2, dec2, phi_i, pb, forced, forcing_omega) / unit_u
-            if lam > 0.0:
-                phase = HELD
-                lam_a = lam
-                lam_start = lam
-                stick_reported = accumulation_point(t_a, t_imp1, t_imp2, restitution)
-            continue
-        if ev == _EV_RELEASE:
-            lam_rel = _free_gap_acc(t_ev, ye, n, w2, dec2, phi_i, pb, forced,
-                                    forcing_omega) / unit_u
-            write_stick(sticks, n_stick, stick_reported, t_ev, lam_start, lam_rel)
-            n_stick += 1
-            for i in range(m):
-                ya[i] = ye[i]
-            t_a = t_ev
-            lost += project_to_stop(ya[:n], ya[n:n2], phi_i, unit_u, omega)
-            phase = FLIGHT
-            g_a = 0.0
-            dg_a = 0.0
-            leaving = True
-            decisions = 0
-            need_f = True
-            continue
-        if ev == _EV_ENTRY:
-            if t_ev >= t_record and n_rec >= cap:
-                status = st.CAPACITY
-                for i in range(m):
-                    ya[i] = ye[i]
-                t_a = t_ev
-                break
-            for i in range(m):
-                ya[i] = ye[i]
-            t_a = t_ev
-            phase = CONTACT
-            g_a = _dot(phi_i, ya, 0, n) - 1.0
-            dg_a = _dot(phi_i, ya, n, n)
-            c_start = t_a
-            c_v = dg_a
-            c_e = _energy(ya, n, omega)
-            c_q = ya[q + 2]
-            maxpen = max(g_a, 0.0)
-            n_impacts += 1
-            min_v = min(min_v, c_v)
-            need_f = True
-            continue
-        if ev == _EV_EXIT:
-            for i in range(m):
-                ya[i] = ye[i]
-            t_a = t_ev
-            g_a = _dot(phi_i, ya, 0, n) - 1.0
-            dg_a = _dot(phi_i, ya, n, n)
-            if c_start >= t_record:
-                write_record(impacts, n_rec, c_start, c_v, dg_a, c_e, _energy(ya, n, omega),
-                             c_q - ya[q + 2], t_a - c_start, maxpen)
-                n_rec += 1
-            phase = FLIGHT
-            need_f = True
-            if n_impacts >= max_impacts:
-                status = st.MAX_IMPACTS
-                break
-            continue
+@inline_kernel
+def _sample(out, step, t, w):
+    """(eta, eta') on the step's interpolant at the sample times up to t."""
+    counters = out.counters
+    times = out.sample_times
+    n2 = 2 * w.zeros.shape[0]
+    k = int(counters[rec.SAMPLES])
+    while k < times.shape[0] and times[k] <= t:
+        nv = weights(step.method, (times[k] - step.t) / step.h, step.h, w.wv, w.dwv)
+        interpolate(w.V, nv, w.wv, out.samples[k], n2)
+        k += 1
+    counters[rec.SAMPLES] = k
 
+
+@kernel
+def _finish(dyn, t_record, cur, mode, hold, contact, eta, deta, w, out):
+    """The state and counters at cur.t; an unfinished contact is recorded with the state
+    reached (its slot was reserved at entry), a held interval still open with stick_end =
+    t_reached and its positive force."""
+    counters = out.counters
+    ya = w.ya
+    n = eta.shape[0]
+    q = 2 * n
+    phi = dyn.phi
     stored = 0.0
-    if phase == CONTACT:
-        # an unfinished contact: recorded with the state reached (its slot was reserved)
-        g_e = _dot(phi_i, ya, 0, n) - 1.0
-        if c_start >= t_record and n_rec < cap:
-            write_record(impacts, n_rec, c_start, c_v, _dot(phi_i, ya, n, n), c_e,
-                         _energy(ya, n, omega), c_q - ya[q + 2], t_a - c_start, max(maxpen, g_e))
-            n_rec += 1
+    if mode.phase == CONTACT:
+        g_e = _dot(phi, ya, 0, n) - 1.0
+        row = int(counters[rec.RECORDED])
+        if contact.start >= t_record and row < out.impacts.shape[0]:
+            write_record(out.impacts, row, contact.start, contact.velocity,
+                         _dot(phi, ya, n, n), contact.energy, _energy(ya, dyn),
+                         contact.impulse - ya[q + 2], cur.t - contact.start,
+                         max(contact.depth, g_e))
+            counters[rec.RECORDED] = row + 1
         if g_e > 0.0:
-            stored = stiffness * g_e ** (exponent + 1.0) / (exponent + 1.0)
-    elif phase == HELD and n_stick < stick_cap:
-        # still held: an open interval, stick_end = t_reached, positive force
-        write_stick(sticks, n_stick, stick_reported, t_a, lam_start, lam_a)
-        n_stick += 1
+            expo = dyn.exponent
+            stored = dyn.stiffness * g_e ** (expo + 1.0) / (expo + 1.0)
+    elif mode.phase == HELD and counters[rec.STICKS] < out.sticks.shape[0]:
+        row = int(counters[rec.STICKS])
+        write_stick(out.sticks, row, hold.start, cur.t, hold.force_start, cur.force)
+        counters[rec.STICKS] = row + 1
     for j in range(n):
         eta[j] = ya[j]
         deta[j] = ya[n + j]
-    counters[rec.T_REACHED] = t_a
-    counters[rec.IMPACTS] = n_impacts
-    counters[rec.RECORDED] = n_rec
-    counters[rec.SAMPLES] = k
-    counters[rec.STEPS] = steps
-    counters[rec.REJECTED_STEPS] = rejected
-    counters[rec.MIN_IMPACT_VELOCITY] = min_v
-    counters[rec.ENERGY_LOST] = lost + ya[q + 3]
-    counters[rec.ROOT_ITERATIONS] = root_iters
-    counters[rec.STICKS] = n_stick
+    counters[rec.T_REACHED] = cur.t
+    counters[rec.ENERGY_LOST] += ya[q + 3]
     counters[rec.WORK_FORCE] = ya[q]
     counters[rec.ENERGY_DAMPED] = ya[q + 1]
     counters[rec.ENERGY_STORED] = stored
-    counters[rec.EVALUATIONS] = evals
-    return status
+
+
+# --- after a step: detection, acceptance, the event state
+
+@inline_kernel
+def _detect(dyn, law, tol, cur, mode, contact, step, w, counters):
+    """The events of the phase on the accepted step; returns (status, event, theta, cursor
+    at the step end, contact with its depth updated).  A non-finite end state is a status."""
+    n = dyn.omega.shape[0]
+    phi = dyn.phi
+    yb = w.yb
+    g_b = _dot(phi, yb, 0, n) - 1.0
+    dg_b = _dot(phi, yb, n, n)
+    if not (math.isfinite(g_b) and math.isfinite(dg_b) and math.isfinite(_energy(yb, dyn))):
+        return st.NONFINITE, _EV_NONE, 0.0, cur, contact
+    noise_g = GAP_NOISE * (1.0 + _abs_dot(phi, w.ya, 0, n))
+    xtol = max(tol.time_rtol * (abs(cur.t) + dyn.t_scale) / step.h, _EPS4)
+    lam_b = 0.0
+    if mode.phase == FLIGHT:
+        status, ev, theta = _detect_flight(dyn, law, cur.gap, g_b, mode.leaving, step, noise_g,
+                                           xtol, w, counters)
+    elif mode.phase == CONTACT:
+        status, ev, theta, depth = _detect_exit(dyn, cur, g_b, dg_b, contact.depth, step,
+                                                noise_g, xtol, w, counters)
+        contact = Contact(contact.start, contact.velocity, contact.energy, contact.impulse,
+                          depth)
+    else:
+        status, ev, theta, lam_b = _detect_release(dyn, cur, step, xtol, w, counters)
+    return status, ev, theta, Cursor(step.t_next, g_b, dg_b, lam_b), contact
+
+
+@inline_kernel
+def _detect_flight(dyn, law, g_a, g_b, leaving, step, noise, xtol, w, counters):
+    """FLIGHT: g up through 0 inside the step -> impact (penalty: entry) at theta; the stop
+    re-entered at the step start -> a contact decision (penalty: entry) at theta = 0."""
+    n = dyn.omega.shape[0]
+    rigid = not law.penalty
+    into = g_b > 0.0
+    if rigid and leaving and g_b <= GAP_NOISE * (1.0 + _abs_dot(dyn.phi, w.yb, 0, n)):
+        into = False           # rounding just after an impact, not a new one
+    if into and g_a < 0.0 and not (rigid and leaving):
+        nv = weights(step.method, 0.0, step.h, w.wv, w.dwv)
+        project(w.V, nv, dyn.phi, w.zeros, n, w.proj)
+        theta, its, ok = locate(0.0, 1.0, g_a, g_b, step,
+                                Functional(w.proj, 0.0, -1.0, dyn.forcing_omega), noise, xtol,
+                                w.wv, w.dwv)
+        counters[rec.ROOT_ITERATIONS] += its
+        if not ok:
+            return st.ROOT_FAILED, _EV_NONE, theta
+        return st.OK, _EV_ENTRY if law.penalty else _EV_IMPACT, theta
+    if into:
+        # at the step start (theta = 0): a penalty contact re-entered at once, or a rigid
+        # stop re-entered within one step of leaving it (contact decision)
+        return st.OK, _EV_ENTRY if law.penalty else _EV_DECISION, 0.0
+    return st.OK, _EV_NONE, 0.0
+
+
+@inline_kernel
+def _detect_exit(dyn, cur, g_b, dg_b, depth, step, noise, xtol, w, counters):
+    """CONTACT: g down through 0 -> exit at theta (after the deepest point when the contact
+    was entered at the step start); the depth follows the deepest point (g' down through 0)."""
+    n = dyn.omega.shape[0]
+    phi = dyn.phi
+    om = dyn.forcing_omega
+    g_a = cur.gap
+    dg_a = cur.rate
+    exiting = g_b <= 0.0
+    th_lo = 0.0
+    g_lo = g_a
+    if dg_a > 0.0 and dg_b <= 0.0:
+        # deepest point inside the step: g' down through 0
+        nv = weights(step.method, 0.0, step.h, w.wv, w.dwv)
+        project(w.V, nv, w.zeros, phi, n, w.proj2)
+        project(w.V, nv, phi, w.zeros, n, w.proj)
+        noise_d = GAP_NOISE * (abs(dg_a) + _abs_dot(phi, w.ya, n, n))
+        th_m, its, ok = locate(0.0, 1.0, dg_a, dg_b, step, Functional(w.proj2, 0.0, 0.0, om),
+                               noise_d, xtol, w.wv, w.dwv)
+        counters[rec.ROOT_ITERATIONS] += its
+        g_m, _ = evaluate(th_m, step, Functional(w.proj, 0.0, -1.0, om), w.wv, w.dwv)
+        if g_m > depth:
+            depth = g_m
+        if exiting and g_a <= 0.0:
+            th_lo = th_m       # entered at the step start: exit after the deepest
+            g_lo = g_m
+    if not exiting:
+        if g_b > depth:
+            depth = g_b
+        return st.OK, _EV_NONE, 0.0, depth
+    theta = 0.0
+    if g_lo > 0.0:
+        nv = weights(step.method, 0.0, step.h, w.wv, w.dwv)
+        project(w.V, nv, phi, w.zeros, n, w.proj)
+        theta, its, ok = locate(th_lo, 1.0, g_lo, g_b, step, Functional(w.proj, 0.0, -1.0, om),
+                                noise, xtol, w.wv, w.dwv)
+        counters[rec.ROOT_ITERATIONS] += its
+        if not ok:
+            return st.ROOT_FAILED, _EV_NONE, theta, depth
+    # else: never inside the stop on this step: the exit is at its start
+    return st.OK, _EV_EXIT, theta, depth
+
+
+@inline_kernel
+def _detect_release(dyn, cur, step, xtol, w, counters):
+    """HELD: the contact force lam down through 0 -> release at theta; returns lam at the
+    step end too."""
+    n = dyn.omega.shape[0]
+    unit_u = dyn.unit_u
+    pb = dyn.phi_force
+    lam_b = _free_gap_acc(step.t_next, w.yb, dyn) / unit_u
+    if lam_b > 0.0:
+        return st.OK, _EV_NONE, 0.0, lam_b
+    nv = weights(step.method, 0.0, step.h, w.wv, w.dwv)
+    project(w.V, nv, dyn.hold_eta, dyn.hold_rate, n, w.proj)
+    noise_l = GAP_NOISE * (_abs_dot(dyn.hold_eta, w.ya, 0, n)
+                           + _abs_dot(dyn.hold_rate, w.ya, n, n) + abs(pb))
+    theta, its, ok = locate(0.0, 1.0, cur.force * unit_u, lam_b * unit_u, step,
+                            Functional(w.proj, pb if dyn.forced else 0.0, 0.0,
+                                       dyn.forcing_omega),
+                            noise_l, xtol, w.wv, w.dwv)
+    counters[rec.ROOT_ITERATIONS] += its
+    if not ok:
+        return st.ROOT_FAILED, _EV_NONE, theta, lam_b
+    return st.OK, _EV_RELEASE, theta, lam_b
+
+
+@inline_kernel
+def _accept(dyn, end, mode, step, w, out):
+    """Move to the step end: samples on the way, (ya, fa) = (yb, fb); clear of the stop after
+    leaving it, the contact decisions start over."""
+    _sample(out, step, step.t_next, w)
+    _copy(w.yb, w.ya)
+    _copy(w.fb, w.fa)
+    if (mode.phase == FLIGHT and mode.leaving
+            and end.gap < -GAP_NOISE * (1.0 + _abs_dot(dyn.phi, w.ya, 0, dyn.omega.shape[0]))):
+        mode = Mode(mode.phase, False, 0)
+    return end, mode
+
+
+@inline_kernel
+def _event_state(dyn, theta, step, phase, w, out):
+    """The state at the event, t + theta h, into w.ye (theta = 0: the step start); samples
+    up to it; returns its time.  rk4's event state is an RK4 state: one step of the
+    shortened length."""
+    t_a = step.t
+    h = step.h
+    if theta <= 0.0:
+        _copy(w.ya, w.ye)
+        return t_a
+    t_ev = t_a + theta * h
+    _sample(out, step, t_ev, w)
+    if step.method == RK4:
+        V = w.V
+        rk4_advance(t_a, theta * h, w.ya, w.fa, V[4], V[5], V[6], w.ytmp, w.ye, phase, dyn)
+        out.counters[rec.EVALUATIONS] += 3
+    else:
+        nv = weights(step.method, theta, h, w.wv, w.dwv)
+        interpolate(w.V, nv, w.wv, w.ye, w.ye.shape[0])
+    return t_ev
+
+
+# --- the event handlers
+
+@kernel
+def _impact(dyn, law, tol, limits, cur, mode, hold, t_ev, w, out):
+    """FLIGHT, rigid stop: the impact map at the event state (recorded from t_record on);
+    returns (status, next event, ...): a contact decision when ``holds_after_impact`` says
+    the beam should stay (or it touched without approach velocity), else none."""
+    counters = out.counters
+    n = dyn.omega.shape[0]
+    phi = dyn.phi
+    ya = w.ya
+    ye = w.ye
+    v_minus = _dot(phi, ye, n, n)
+    if not v_minus > 0.0:
+        # touching without approach velocity: no impact, decide
+        _copy(ye, ya)
+        return st.OK, _EV_DECISION, Cursor(t_ev, cur.gap, cur.rate, cur.force), mode, hold
+    row = int(counters[rec.RECORDED])
+    if t_ev >= limits.t_record and row >= out.impacts.shape[0]:
+        _copy(ye, ya)
+        return st.CAPACITY, _EV_NONE, Cursor(t_ev, cur.gap, cur.rate, cur.force), mode, hold
+    unit_u = dyn.unit_u
+    e_minus = _energy(ye, dyn)
+    p = apply_impact(law.code, ye[n:2 * n], phi, unit_u, law.restitution, law.collocation,
+                     w.collision, v_minus)
+    v_plus = _dot(phi, ye, n, n)
+    e_plus = _energy(ye, dyn)
+    if t_ev >= limits.t_record:
+        write_record(out.impacts, row, t_ev, v_minus, v_plus, e_minus, e_plus, p, 0.0, 0.0)
+        counters[rec.RECORDED] = row + 1
+    counters[rec.IMPACTS] += 1
+    hold = Hold(t_ev, hold.last_impact, hold.start, hold.force_start)
+    counters[rec.ENERGY_LOST] += e_minus - e_plus
+    counters[rec.MIN_IMPACT_VELOCITY] = min(counters[rec.MIN_IMPACT_VELOCITY], v_minus)
+    _copy(ye, ya)
+    cur = Cursor(t_ev, _dot(phi, ya, 0, n) - 1.0, v_plus, cur.force)
+    mode = Mode(mode.phase, True, mode.decisions)
+    if counters[rec.IMPACTS] >= limits.max_impacts:
+        return st.MAX_IMPACTS, _EV_NONE, cur, mode, hold
+    curv = abs(_free_gap_acc(t_ev, ya, dyn))
+    if not holds_after_impact(law.restitution, v_minus, e_minus, curv, unit_u,
+                              tol.chatter_velocity, tol.penetration):
+        return st.OK, _EV_NONE, cur, Mode(mode.phase, True, 0), hold
+    return st.OK, _EV_DECISION, cur, mode, hold
+
+
+@kernel
+def _decide(dyn, law, cur, mode, hold, w, out):
+    """Contact decision at (cur.t, w.ya): put the beam on the stop; HELD from here if the
+    contact force is positive (the reported start at the bounces' accumulation point), else
+    on in flight, leaving the stop.  CHATTER after too many in a row (``decision_status``)."""
+    counters = out.counters
+    decisions = mode.decisions + 1
+    status = decision_status(decisions, int(counters[rec.STICKS]), out.sticks.shape[0])
+    if status != st.OK:
+        return status, cur, Mode(mode.phase, mode.leaving, decisions), hold
+    n = dyn.omega.shape[0]
+    ya = w.ya
+    counters[rec.ENERGY_LOST] += project_to_stop(ya[:n], ya[n:2 * n], dyn.phi, dyn.unit_u,
+                                                 dyn.omega)
+    lam = _free_gap_acc(cur.t, ya, dyn) / dyn.unit_u
+    if lam > 0.0:
+        start = accumulation_point(cur.t, hold.last_impact, hold.impact_before,
+                                   law.restitution)
+        return (st.OK, Cursor(cur.t, 0.0, 0.0, lam), Mode(HELD, True, decisions),
+                Hold(hold.last_impact, hold.impact_before, start, lam))
+    return st.OK, Cursor(cur.t, 0.0, 0.0, cur.force), Mode(mode.phase, True, decisions), hold
+
+
+@kernel
+def _release(dyn, cur, hold, t_ev, w, out):
+    """HELD -> FLIGHT at the event state: the held interval recorded, the state put on the
+    stop, leaving it."""
+    counters = out.counters
+    n = dyn.omega.shape[0]
+    ya = w.ya
+    lam_rel = _free_gap_acc(t_ev, w.ye, dyn) / dyn.unit_u
+    row = int(counters[rec.STICKS])
+    write_stick(out.sticks, row, hold.start, t_ev, hold.force_start, lam_rel)
+    counters[rec.STICKS] = row + 1
+    _copy(w.ye, ya)
+    counters[rec.ENERGY_LOST] += project_to_stop(ya[:n], ya[n:2 * n], dyn.phi, dyn.unit_u,
+                                                 dyn.omega)
+    return Cursor(t_ev, 0.0, 0.0, cur.force), Mode(FLIGHT, True, 0)
+
+
+@kernel
+def _enter(dyn, limits, cur, mode, contact, t_ev, w, out):
+    """FLIGHT -> CONTACT (penalty) at the event state; its record's slot is reserved here
+    (CAPACITY when there is none)."""
+    counters = out.counters
+    n = dyn.omega.shape[0]
+    ya = w.ya
+    _copy(w.ye, ya)
+    if t_ev >= limits.t_record and counters[rec.RECORDED] >= out.impacts.shape[0]:
+        return st.CAPACITY, Cursor(t_ev, cur.gap, cur.rate, cur.force), mode, contact
+    gap = _dot(dyn.phi, ya, 0, n) - 1.0
+    rate = _dot(dyn.phi, ya, n, n)
+    contact = _open_contact(dyn, t_ev, gap, rate, ya, counters)
+    return (st.OK, Cursor(t_ev, gap, rate, cur.force), Mode(CONTACT, mode.leaving,
+                                                            mode.decisions), contact)
+
+
+@kernel
+def _exit(dyn, limits, cur, mode, contact, t_ev, w, out):
+    """CONTACT -> FLIGHT at the event state: the contact recorded (from t_record on)."""
+    counters = out.counters
+    n = dyn.omega.shape[0]
+    ya = w.ya
+    _copy(w.ye, ya)
+    gap = _dot(dyn.phi, ya, 0, n) - 1.0
+    rate = _dot(dyn.phi, ya, n, n)
+    if contact.start >= limits.t_record:
+        row = int(counters[rec.RECORDED])
+        write_record(out.impacts, row, contact.start, contact.velocity, rate, contact.energy,
+                     _energy(ya, dyn), contact.impulse - ya[2 * n + 2], t_ev - contact.start,
+                     contact.depth)
+        counters[rec.RECORDED] = row + 1
+    cur = Cursor(t_ev, gap, rate, cur.force)
+    mode = Mode(FLIGHT, mode.leaving, mode.decisions)
+    if counters[rec.IMPACTS] >= limits.max_impacts:
+        return st.MAX_IMPACTS, cur, mode
+    return st.OK, cur, mode
