@@ -16,7 +16,7 @@ import numpy as np
 
 from ..kernels.integrate import Law, Limits, Output, Tolerances
 from ..kernels.integrate import run_integrator as _kernel
-from ..kernels.steppers import METHOD_CODES, Dynamics, Method
+from ..kernels.steppers import METHOD_CODES, MODE_ROWS, Dynamics, Method
 from .drive import drive
 
 
@@ -57,13 +57,14 @@ def kernel_constants(model, solver, audit: bool):
     if forced:
         for p, b in zip(phi.tolist(), force.tolist()):   # summed in order, as the kernels do
             phi_force += p * b
+    rows = {"w2": w2, "dec2": dec2, "phi": phi, "modal_force": force, "omega": omega,
+            "hold_eta": -w2 * phi, "hold_rate": -dec2 * phi}
     dynamics = Dynamics(
-        omega=omega, w2=w2, dec2=dec2, phi=phi, modal_force=force, forced=forced,
-        forcing_omega=float(model.forcing_omega), unit_u=float(model.unit_velocity),
-        stiffness=float(model.stiffness), exponent=float(model.exponent),
-        contact_damping=float(model.contact_damping), audit=bool(audit),
-        phi_force=phi_force, hold_eta=-w2 * phi, hold_rate=-dec2 * phi,
-        t_scale=float(1.0 / omega.max()))
+        modes=np.ascontiguousarray(np.stack([rows[name] for name in MODE_ROWS])),
+        forced=forced, forcing_omega=float(model.forcing_omega),
+        unit_u=float(model.unit_velocity), stiffness=float(model.stiffness),
+        exponent=float(model.exponent), contact_damping=float(model.contact_damping),
+        audit=bool(audit), phi_force=phi_force, t_scale=float(1.0 / omega.max()))
     law = Law(code=int(model.law_code), restitution=float(model.restitution),
               collocation=np.ascontiguousarray(model.collocation, dtype=np.float64),
               penalty=bool(model.penalty))

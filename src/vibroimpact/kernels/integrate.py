@@ -21,20 +21,33 @@ and only if lam > 0.  Held, the acceleration is the free one minus its component
 
 The loop of ``run_integrator``::
 
-    restart?  -> steppers.restart            (after an event: f afresh, dopri5's first step)
-    moving into the stop at the step start    -> event now (theta = 0)
-    else steppers.take_step -> rejected: again | _detect -> no event: _accept, grow_step
-    event: _event_state (interpolant at theta), stall check, then one handler:
-           _impact (-> _decide) | _decide | _release | _enter | _exit
+    restart?            steppers.restart      f afresh after an event, dopri5's first step
+    moving into the stop at the step start    -> an event now (theta = 0)
+    else                steppers.take_step    rejected: try again
+                        _crossing             sign tests at the step ends (as scipy's
+                                              find_active_events)
+                        _locate_event         the root on the interpolant (solve_event_equation)
+                        no event: _write_samples when due, _accept, steppers.grow_step
+    event               _event_state, stall check, one handler (scipy's handle_events):
+                        _impact (-> _decide) | _decide | _release | _enter | _exit
 
 Per-scene constants (named tuples built once in Python, ``engine.integrators``):
-``steppers.Dynamics`` (the right-hand side), ``Law``, ``steppers.Method``, ``Tolerances``;
-per call ``Limits`` and ``Output`` (the buffers written).  Per-run state, returned by the phase
-functions: ``Cursor`` (time, gap, gap rate and held force at the step start; the state vector
-itself is ``Work.ya``), ``Mode`` (phase and contact-decision state), ``steppers.Control`` (the
-step-size controller), ``Hold`` (the impacts before sticking and the held interval),
-``Contact`` (the penalty contact in progress).  The tallies are written as they happen into
-``Output.counters`` through ``records``' named indices (counts as float64, exact below 2^53).
+``steppers.Dynamics`` (the right-hand side, its per-mode constants in one array with named
+rows), ``Law``, ``steppers.Method``, ``Tolerances``; per call ``Limits`` and ``Output`` (the buffers written).  Per-run state,
+scalars only, returned by the phase functions: ``Cursor`` (time, gap, gap rate and held force
+at the step start; the state vector itself is ``Work.ya``), ``Mode`` (phase and
+contact-decision state), ``steppers.Control`` (the step-size controller), ``steppers.Step``
+(the accepted step), ``Hold`` (the impacts before sticking and the held interval),
+``Contact`` (the penalty contact in progress) and the next sample time.  The tallies are
+written as they happen into ``Output.counters`` through ``records``' named indices (counts as
+float64, exact below 2^53).
+
+Speed: every array handed to an inlined function (alone or inside a tuple) costs numba a
+reference-count update, and when the body also calls a compiled function LLVM cannot remove
+it.  So what runs every step (``take_step``, ``_crossing``, ``_accept``) is inlined and
+takes the few arrays it touches (``Stages``, ``Dynamics``: small tuples, indexing the rows
+of ``Dynamics.modes`` in place); what runs at events and samples is compiled on its own and
+takes the whole ``Work``.
 Kernels never raise: they return a status code of ``status``.
 """
 
@@ -46,24 +59,25 @@ import numpy as np
 from . import records as rec
 from . import status as st
 from ._jit import inline_kernel, kernel
-from .decisions import (GAP_NOISE, accumulation_point, decision_status, holds_after_impact,
-                        project_to_stop, MAX_CONTACT_DECISIONS)
-from .dense import Functional, interpolate, locate, project, weights, evaluate
+from .decisions import (GAP_NOISE, MAX_CONTACT_DECISIONS, accumulation_point,
+                        decision_status, holds_after_impact, project_to_stop)
+from .dense import Functional, evaluate, interpolate, locate, project, weights
 from .flight import modal_energy
 from .impact import apply_impact
 from .records import write_record, write_stick
-from .steppers import (CONTACT, FLIGHT, HELD, N_AUX, RK4, Control, Step, grow_step, restart,
-                       rk4_advance, take_step)
+from .steppers import (CONTACT, DEC2, FLIGHT, HELD, HOLD_ETA, HOLD_RATE, N_AUX, OMEGA, PHI, RK4,
+                       W2, Control, Stages, Step, grow_step, restart, rk4_advance, take_step)
 
 _EPS4 = 4.0 * 2.220446049250313e-16
 
-# events handled after a step (or at once)
+# events: none, the step-end signs say one is inside the step, or the one to handle
 _EV_NONE = 0
-_EV_IMPACT = 1
-_EV_DECISION = 2
-_EV_ENTRY = 3
-_EV_EXIT = 4
-_EV_RELEASE = 5
+_EV_LOCATE = 1
+_EV_IMPACT = 2
+_EV_DECISION = 3
+_EV_ENTRY = 4
+_EV_EXIT = 5
+_EV_RELEASE = 6
 
 Law = namedtuple("Law", ("code", "restitution", "collocation", "penalty"))
 """The impact law: its code (``impact.LAW_CODES``), R, the collocation velocity map ((0, 0)
@@ -79,11 +93,10 @@ Output = namedtuple("Output", ("sample_times", "samples", "impacts", "sticks", "
 """What a call writes: (eta, eta') at sample_times, the impact/contact and sticking rows
 (``records``), the counters (``records.COUNTER_NAMES``)."""
 
-Work = namedtuple("Work", ("V", "ya", "fa", "yb", "fb", "ye", "ytmp", "ftmp", "collision",
+Work = namedtuple("Work", ("V", "ya", "fa", "yb", "fb", "ytmp", "ftmp", "ye", "collision",
                            "wv", "dwv", "proj", "proj2", "zeros"))
-"""Scratch of one run: V the step's vectors (rk4: ya, fa, yb, fb, k2, k3, k4; dopri5: ya,
-K1..K7), the step ends and their derivatives (views of V), the event state ye, stage and
-collision scratch, the interpolant's weights and the event functionals' projections."""
+"""Scratch of one run: the step's vectors (as in ``Stages``), the event state ye, the impact
+maps' scratch, the interpolant's weights and the event functionals' projections."""
 
 Cursor = namedtuple("Cursor", ("t", "gap", "rate", "force"))
 """Where the integration stands: time, gap g, its rate g' and (HELD) the contact force lam."""
@@ -110,8 +123,9 @@ def run_integrator(dyn, law, method, tol, limits, out, eta, deta, t_start):
     -int f dt, the sign convention of the impact laws' (v+ - v-)/U and of exact),
     sticks[:STICKS] the held intervals, samples[:SAMPLES] (eta, eta') at sample_times."""
     w = _workspace(eta.shape[0], method.code)
+    stages = Stages(w.V, w.ya, w.fa, w.yb, w.fb, w.ytmp, w.ftmp)
     counters = out.counters
-    cur, mode, contact = _start(dyn, law, out, eta, deta, t_start, w)
+    cur, mode, contact, next_sample = _start(dyn, law, out, eta, deta, t_start, w)
     ctl = Control(method.dt, False, False, True)
     hold = Hold(-math.inf, -math.inf, t_start, 0.0)
     stall = 0
@@ -120,7 +134,7 @@ def run_integrator(dyn, law, method, tol, limits, out, eta, deta, t_start):
     while cur.t < limits.t_end:
         if ctl.restart:
             ctl = restart(dyn, method, limits.t_end, cur.t, mode.phase, mode.decisions, ctl,
-                          w, counters)
+                          stages, counters)
         if mode.phase == FLIGHT and cur.gap >= 0.0 and cur.rate > 0.0:
             # touching the stop and moving into it: the event is now
             ev = _EV_ENTRY if law.penalty else _EV_IMPACT
@@ -129,20 +143,28 @@ def run_integrator(dyn, law, method, tol, limits, out, eta, deta, t_start):
         else:
             status, accepted, ctl, step = take_step(dyn, method, limits.t_end,
                                                     limits.max_steps, cur.t, mode.phase,
-                                                    mode.decisions, ctl, w, counters)
+                                                    mode.decisions, ctl, stages, counters)
             if status != st.OK:
                 break
             if not accepted:
                 continue
-            status, ev, theta, end, contact = _detect(dyn, law, tol, cur, mode, contact, step,
-                                                      w, counters)
+            status, ev, end, contact = _crossing(dyn, law.penalty, cur, mode, contact,
+                                                 step.t_next, w.yb)
             if status != st.OK:
                 break
+            theta = 0.0
+            if ev == _EV_LOCATE:
+                status, ev, theta, contact = _locate_event(dyn, law, tol, cur, end, mode,
+                                                           contact, step, w, counters)
+                if status != st.OK:
+                    break
             if ev == _EV_NONE:
-                cur, mode = _accept(dyn, end, mode, step, w, out)
+                if next_sample <= step.t_next:
+                    next_sample = _write_samples(out, step, step.t_next, w)
+                cur, mode = _accept(dyn, end, mode, stages)
                 ctl = grow_step(step, ctl)
                 continue
-        t_ev = _event_state(dyn, theta, step, mode.phase, w, out)
+        t_ev, next_sample = _event_state(dyn, theta, step, mode.phase, next_sample, w, out)
         if t_ev <= t_last_event:
             stall += 1
             if stall > MAX_CONTACT_DECISIONS:
@@ -169,43 +191,42 @@ def run_integrator(dyn, law, method, tol, limits, out, eta, deta, t_start):
     return status
 
 
-# --- small pieces of state arithmetic
+# --- small pieces of state arithmetic (rows of Dynamics.modes indexed in place)
 
 @inline_kernel
-def _dot(a, y, off, n):
+def _dot(modes, row, y, off):
+    """sum_j modes[row, j] y[off + j]."""
     s = 0.0
-    for j in range(n):
-        s += a[j] * y[off + j]
+    for j in range(modes.shape[1]):
+        s += modes[row, j] * y[off + j]
     return s
 
 
 @inline_kernel
-def _abs_dot(a, y, off, n):
+def _abs_dot(modes, row, y, off):
     s = 0.0
-    for j in range(n):
-        s += abs(a[j] * y[off + j])
+    for j in range(modes.shape[1]):
+        s += abs(modes[row, j] * y[off + j])
     return s
 
 
 @inline_kernel
 def _free_gap_acc(t, y, dyn):
     """phi . a_free(t, y) (the gap curvature in flight; U times the held contact force)."""
-    w2 = dyn.w2
-    dec2 = dyn.dec2
-    phi = dyn.phi
-    n = w2.shape[0]
+    modes = dyn.modes
+    n = modes.shape[1]
     s = 0.0
     for j in range(n):
-        s -= phi[j] * (dec2[j] * y[n + j] + w2[j] * y[j])
+        s -= modes[PHI, j] * (modes[DEC2, j] * y[n + j] + modes[W2, j] * y[j])
     if dyn.forced:
         s += dyn.phi_force * math.sin(dyn.forcing_omega * t)
     return s
 
 
 @inline_kernel
-def _energy(y, dyn):
-    n = dyn.omega.shape[0]
-    return modal_energy(y[:n], y[n:2 * n], dyn.omega)
+def _energy(y, modes):
+    n = modes.shape[1]
+    return modal_energy(y[:n], y[n:2 * n], modes[OMEGA])
 
 
 @inline_kernel
@@ -214,7 +235,7 @@ def _copy(src, dst):
         dst[i] = src[i]
 
 
-# --- start, sampling, end
+# --- start, end and samples
 
 @inline_kernel
 def _workspace(n, method):
@@ -227,30 +248,37 @@ def _workspace(n, method):
 
 
 @inline_kernel
-def _open_contact(dyn, t, gap, rate, y, counters):
+def _open_contact(t, gap, rate, y, modes, counters):
     """A penalty contact starts at (t, y): counted as an impact, its entry values kept."""
-    q = 2 * dyn.omega.shape[0]
-    contact = Contact(t, rate, _energy(y, dyn), y[q + 2], max(gap, 0.0))
+    q = 2 * modes.shape[1]
+    contact = Contact(t, rate, _energy(y, modes), y[q + 2], max(gap, 0.0))
     counters[rec.IMPACTS] += 1
     counters[rec.MIN_IMPACT_VELOCITY] = min(counters[rec.MIN_IMPACT_VELOCITY], rate)
     return contact
 
 
+@inline_kernel
+def _next_sample(out):
+    k = int(out.counters[rec.SAMPLES])
+    return out.sample_times[k] if k < out.sample_times.shape[0] else math.inf
+
+
 @kernel
 def _start(dyn, law, out, eta, deta, t_start, w):
     """Counters reset, the state loaded, the samples at or before t_start written; a penalty
-    run that starts inside the stop (resumed or continued) starts in a contact."""
+    run that starts inside the stop (resumed or continued) starts in a contact.  Returns the
+    state and the next sample time."""
     counters = out.counters
     for i in range(rec.N_COUNTERS):
         counters[i] = rec.COUNTER_DEFAULTS[i]
+    modes = dyn.modes
     n = eta.shape[0]
     ya = w.ya
     for j in range(n):
         ya[j] = eta[j]
         ya[n + j] = deta[j]
-    phi = dyn.phi
-    gap = _dot(phi, ya, 0, n) - 1.0
-    rate = _dot(phi, ya, n, n)
+    gap = _dot(modes, PHI, ya, 0) - 1.0
+    rate = _dot(modes, PHI, ya, n)
     k = 0
     times = out.sample_times
     while k < times.shape[0] and times[k] <= t_start:
@@ -260,15 +288,16 @@ def _start(dyn, law, out, eta, deta, t_start, w):
     counters[rec.SAMPLES] = k
     contact = Contact(0.0, 0.0, 0.0, 0.0, 0.0)
     mode = Mode(FLIGHT, False, 0)
-    if law.penalty and gap > GAP_NOISE * (1.0 + _abs_dot(phi, ya, 0, n)):
-        contact = _open_contact(dyn, t_start, gap, rate, ya, counters)
+    if law.penalty and gap > GAP_NOISE * (1.0 + _abs_dot(modes, PHI, ya, 0)):
+        contact = _open_contact(t_start, gap, rate, ya, modes, counters)
         mode = Mode(CONTACT, False, 0)
-    return Cursor(t_start, gap, rate, 0.0), mode, contact
+    return Cursor(t_start, gap, rate, 0.0), mode, contact, _next_sample(out)
 
 
-@inline_kernel
-def _sample(out, step, t, w):
-    """(eta, eta') on the step's interpolant at the sample times up to t."""
+@kernel
+def _write_samples(out, step, t, w):
+    """(eta, eta') on the step's interpolant at the sample times up to t; returns the next
+    sample time (inf when none is left)."""
     counters = out.counters
     times = out.sample_times
     n2 = 2 * w.zeros.shape[0]
@@ -278,6 +307,7 @@ def _sample(out, step, t, w):
         interpolate(w.V, nv, w.wv, out.samples[k], n2)
         k += 1
     counters[rec.SAMPLES] = k
+    return _next_sample(out)
 
 
 @kernel
@@ -286,17 +316,17 @@ def _finish(dyn, t_record, cur, mode, hold, contact, eta, deta, w, out):
     reached (its slot was reserved at entry), a held interval still open with stick_end =
     t_reached and its positive force."""
     counters = out.counters
+    modes = dyn.modes
     ya = w.ya
     n = eta.shape[0]
     q = 2 * n
-    phi = dyn.phi
     stored = 0.0
     if mode.phase == CONTACT:
-        g_e = _dot(phi, ya, 0, n) - 1.0
+        g_e = _dot(modes, PHI, ya, 0) - 1.0
         row = int(counters[rec.RECORDED])
         if contact.start >= t_record and row < out.impacts.shape[0]:
             write_record(out.impacts, row, contact.start, contact.velocity,
-                         _dot(phi, ya, n, n), contact.energy, _energy(ya, dyn),
+                         _dot(modes, PHI, ya, n), contact.energy, _energy(ya, modes),
                          contact.impulse - ya[q + 2], cur.t - contact.start,
                          max(contact.depth, g_e))
             counters[rec.RECORDED] = row + 1
@@ -317,81 +347,107 @@ def _finish(dyn, t_record, cur, mode, hold, contact, eta, deta, w, out):
     counters[rec.ENERGY_STORED] = stored
 
 
-# --- after a step: detection, acceptance, the event state
+# --- after a step: sign tests, location, acceptance, the event state
 
 @inline_kernel
-def _detect(dyn, law, tol, cur, mode, contact, step, w, counters):
-    """The events of the phase on the accepted step; returns (status, event, theta, cursor
-    at the step end, contact with its depth updated).  A non-finite end state is a status."""
-    n = dyn.omega.shape[0]
-    phi = dyn.phi
-    yb = w.yb
-    g_b = _dot(phi, yb, 0, n) - 1.0
-    dg_b = _dot(phi, yb, n, n)
-    if not (math.isfinite(g_b) and math.isfinite(dg_b) and math.isfinite(_energy(yb, dyn))):
-        return st.NONFINITE, _EV_NONE, 0.0, cur, contact
-    noise_g = GAP_NOISE * (1.0 + _abs_dot(phi, w.ya, 0, n))
-    xtol = max(tol.time_rtol * (abs(cur.t) + dyn.t_scale) / step.h, _EPS4)
+def _crossing(dyn, penalty, cur, mode, contact, t_b, yb):
+    """The sign tests of the phase's event functions at the step ends; returns (status,
+    event, cursor at the step end, contact): _EV_LOCATE for a root inside the step, an event
+    at the step start (FLIGHT re-entering the stop: entry or contact decision), or none.  A
+    non-finite end state is a status."""
+    modes = dyn.modes
+    n = modes.shape[1]
+    g_b = _dot(modes, PHI, yb, 0) - 1.0
+    dg_b = _dot(modes, PHI, yb, n)
+    if not (math.isfinite(g_b) and math.isfinite(dg_b) and math.isfinite(_energy(yb, modes))):
+        return st.NONFINITE, _EV_NONE, cur, contact
     lam_b = 0.0
+    ev = _EV_NONE
     if mode.phase == FLIGHT:
-        status, ev, theta = _detect_flight(dyn, law, cur.gap, g_b, mode.leaving, step, noise_g,
-                                           xtol, w, counters)
+        rigid = not penalty
+        into = g_b > 0.0
+        if rigid and mode.leaving and g_b <= GAP_NOISE * (1.0 + _abs_dot(modes, PHI, yb, 0)):
+            into = False           # rounding just after an impact, not a new one
+        if into and cur.gap < 0.0 and not (rigid and mode.leaving):
+            ev = _EV_LOCATE
+        elif into:
+            # at the step start (theta = 0): a penalty contact re-entered at once, or a rigid
+            # stop re-entered within one step of leaving it (contact decision)
+            ev = _EV_ENTRY if penalty else _EV_DECISION
     elif mode.phase == CONTACT:
-        status, ev, theta, depth = _detect_exit(dyn, cur, g_b, dg_b, contact.depth, step,
-                                                noise_g, xtol, w, counters)
-        contact = Contact(contact.start, contact.velocity, contact.energy, contact.impulse,
-                          depth)
-    else:
-        status, ev, theta, lam_b = _detect_release(dyn, cur, step, xtol, w, counters)
-    return status, ev, theta, Cursor(step.t_next, g_b, dg_b, lam_b), contact
+        if g_b <= 0.0 or (cur.rate > 0.0 and dg_b <= 0.0):
+            ev = _EV_LOCATE        # the exit, or the deepest point (g' down through 0)
+        elif g_b > contact.depth:
+            contact = Contact(contact.start, contact.velocity, contact.energy,
+                              contact.impulse, g_b)
+    else:  # HELD
+        lam_b = _free_gap_acc(t_b, yb, dyn) / dyn.unit_u
+        if lam_b <= 0.0:
+            ev = _EV_LOCATE
+    return st.OK, ev, Cursor(t_b, g_b, dg_b, lam_b), contact
 
 
-@inline_kernel
-def _detect_flight(dyn, law, g_a, g_b, leaving, step, noise, xtol, w, counters):
-    """FLIGHT: g up through 0 inside the step -> impact (penalty: entry) at theta; the stop
-    re-entered at the step start -> a contact decision (penalty: entry) at theta = 0."""
-    n = dyn.omega.shape[0]
-    rigid = not law.penalty
-    into = g_b > 0.0
-    if rigid and leaving and g_b <= GAP_NOISE * (1.0 + _abs_dot(dyn.phi, w.yb, 0, n)):
-        into = False           # rounding just after an impact, not a new one
-    if into and g_a < 0.0 and not (rigid and leaving):
+@kernel
+def _locate_event(dyn, law, tol, cur, end, mode, contact, step, w, counters):
+    """The event of the phase inside the step whose end signs changed, on the interpolant;
+    returns (status, event, theta, contact with its depth updated)."""
+    modes = dyn.modes
+    n = modes.shape[1]
+    noise_g = GAP_NOISE * (1.0 + _abs_dot(modes, PHI, w.ya, 0))
+    xtol = max(tol.time_rtol * (abs(cur.t) + dyn.t_scale) / step.h, _EPS4)
+    if mode.phase == FLIGHT:
         nv = weights(step.method, 0.0, step.h, w.wv, w.dwv)
-        project(w.V, nv, dyn.phi, w.zeros, n, w.proj)
-        theta, its, ok = locate(0.0, 1.0, g_a, g_b, step,
-                                Functional(w.proj, 0.0, -1.0, dyn.forcing_omega), noise, xtol,
-                                w.wv, w.dwv)
+        project(w.V, nv, modes[PHI], w.zeros, n, w.proj)
+        theta, its, ok = locate(0.0, 1.0, cur.gap, end.gap, step,
+                                Functional(w.proj, 0.0, -1.0, dyn.forcing_omega), noise_g,
+                                xtol, w.wv, w.dwv)
         counters[rec.ROOT_ITERATIONS] += its
         if not ok:
-            return st.ROOT_FAILED, _EV_NONE, theta
-        return st.OK, _EV_ENTRY if law.penalty else _EV_IMPACT, theta
-    if into:
-        # at the step start (theta = 0): a penalty contact re-entered at once, or a rigid
-        # stop re-entered within one step of leaving it (contact decision)
-        return st.OK, _EV_ENTRY if law.penalty else _EV_DECISION, 0.0
-    return st.OK, _EV_NONE, 0.0
+            return st.ROOT_FAILED, _EV_NONE, theta, contact
+        return st.OK, _EV_ENTRY if law.penalty else _EV_IMPACT, theta, contact
+    if mode.phase == CONTACT:
+        status, ev, theta, depth = _locate_exit(dyn, cur, end, contact.depth, step, noise_g,
+                                                xtol, w, counters)
+        return status, ev, theta, Contact(contact.start, contact.velocity, contact.energy,
+                                          contact.impulse, depth)
+    # HELD: the contact force down through 0
+    pb = dyn.phi_force
+    nv = weights(step.method, 0.0, step.h, w.wv, w.dwv)
+    project(w.V, nv, modes[HOLD_ETA], modes[HOLD_RATE], n, w.proj)
+    noise_l = GAP_NOISE * (_abs_dot(modes, HOLD_ETA, w.ya, 0)
+                           + _abs_dot(modes, HOLD_RATE, w.ya, n) + abs(pb))
+    unit_u = dyn.unit_u
+    theta, its, ok = locate(0.0, 1.0, cur.force * unit_u, end.force * unit_u, step,
+                            Functional(w.proj, pb if dyn.forced else 0.0, 0.0,
+                                       dyn.forcing_omega),
+                            noise_l, xtol, w.wv, w.dwv)
+    counters[rec.ROOT_ITERATIONS] += its
+    if not ok:
+        return st.ROOT_FAILED, _EV_NONE, theta, contact
+    return st.OK, _EV_RELEASE, theta, contact
 
 
 @inline_kernel
-def _detect_exit(dyn, cur, g_b, dg_b, depth, step, noise, xtol, w, counters):
-    """CONTACT: g down through 0 -> exit at theta (after the deepest point when the contact
-    was entered at the step start); the depth follows the deepest point (g' down through 0)."""
-    n = dyn.omega.shape[0]
-    phi = dyn.phi
+def _locate_exit(dyn, cur, end, depth, step, noise, xtol, w, counters):
+    """CONTACT: the deepest point (g' down through 0) raises the depth; g down through 0 is
+    the exit, after the deepest point when the contact was entered at the step start."""
+    modes = dyn.modes
+    n = modes.shape[1]
+    phi = modes[PHI]
     om = dyn.forcing_omega
     g_a = cur.gap
     dg_a = cur.rate
+    g_b = end.gap
     exiting = g_b <= 0.0
     th_lo = 0.0
     g_lo = g_a
-    if dg_a > 0.0 and dg_b <= 0.0:
-        # deepest point inside the step: g' down through 0
+    if dg_a > 0.0 and end.rate <= 0.0:
         nv = weights(step.method, 0.0, step.h, w.wv, w.dwv)
         project(w.V, nv, w.zeros, phi, n, w.proj2)
         project(w.V, nv, phi, w.zeros, n, w.proj)
-        noise_d = GAP_NOISE * (abs(dg_a) + _abs_dot(phi, w.ya, n, n))
-        th_m, its, ok = locate(0.0, 1.0, dg_a, dg_b, step, Functional(w.proj2, 0.0, 0.0, om),
-                               noise_d, xtol, w.wv, w.dwv)
+        noise_d = GAP_NOISE * (abs(dg_a) + _abs_dot(modes, PHI, w.ya, n))
+        th_m, its, ok = locate(0.0, 1.0, dg_a, end.rate, step,
+                               Functional(w.proj2, 0.0, 0.0, om), noise_d, xtol, w.wv, w.dwv)
         counters[rec.ROOT_ITERATIONS] += its
         g_m, _ = evaluate(th_m, step, Functional(w.proj, 0.0, -1.0, om), w.wv, w.dwv)
         if g_m > depth:
@@ -417,54 +473,31 @@ def _detect_exit(dyn, cur, g_b, dg_b, depth, step, noise, xtol, w, counters):
 
 
 @inline_kernel
-def _detect_release(dyn, cur, step, xtol, w, counters):
-    """HELD: the contact force lam down through 0 -> release at theta; returns lam at the
-    step end too."""
-    n = dyn.omega.shape[0]
-    unit_u = dyn.unit_u
-    pb = dyn.phi_force
-    lam_b = _free_gap_acc(step.t_next, w.yb, dyn) / unit_u
-    if lam_b > 0.0:
-        return st.OK, _EV_NONE, 0.0, lam_b
-    nv = weights(step.method, 0.0, step.h, w.wv, w.dwv)
-    project(w.V, nv, dyn.hold_eta, dyn.hold_rate, n, w.proj)
-    noise_l = GAP_NOISE * (_abs_dot(dyn.hold_eta, w.ya, 0, n)
-                           + _abs_dot(dyn.hold_rate, w.ya, n, n) + abs(pb))
-    theta, its, ok = locate(0.0, 1.0, cur.force * unit_u, lam_b * unit_u, step,
-                            Functional(w.proj, pb if dyn.forced else 0.0, 0.0,
-                                       dyn.forcing_omega),
-                            noise_l, xtol, w.wv, w.dwv)
-    counters[rec.ROOT_ITERATIONS] += its
-    if not ok:
-        return st.ROOT_FAILED, _EV_NONE, theta, lam_b
-    return st.OK, _EV_RELEASE, theta, lam_b
-
-
-@inline_kernel
-def _accept(dyn, end, mode, step, w, out):
-    """Move to the step end: samples on the way, (ya, fa) = (yb, fb); clear of the stop after
-    leaving it, the contact decisions start over."""
-    _sample(out, step, step.t_next, w)
-    _copy(w.yb, w.ya)
-    _copy(w.fb, w.fa)
+def _accept(dyn, end, mode, s):
+    """Move to the step end, (ya, fa) = (yb, fb); clear of the stop after leaving it, the
+    contact decisions start over."""
+    ya = s.ya
+    _copy(s.yb, ya)
+    _copy(s.fb, s.fa)
     if (mode.phase == FLIGHT and mode.leaving
-            and end.gap < -GAP_NOISE * (1.0 + _abs_dot(dyn.phi, w.ya, 0, dyn.omega.shape[0]))):
+            and end.gap < -GAP_NOISE * (1.0 + _abs_dot(dyn.modes, PHI, ya, 0))):
         mode = Mode(mode.phase, False, 0)
     return end, mode
 
 
-@inline_kernel
-def _event_state(dyn, theta, step, phase, w, out):
-    """The state at the event, t + theta h, into w.ye (theta = 0: the step start); samples
-    up to it; returns its time.  rk4's event state is an RK4 state: one step of the
-    shortened length."""
+@kernel
+def _event_state(dyn, theta, step, phase, next_sample, w, out):
+    """The state at the event, t + theta h, into w.ye (theta = 0: the step start), with the
+    samples up to it; returns its time and the next sample time.  rk4's event state is an
+    RK4 state: one step of the shortened length."""
     t_a = step.t
     h = step.h
     if theta <= 0.0:
         _copy(w.ya, w.ye)
-        return t_a
+        return t_a, next_sample
     t_ev = t_a + theta * h
-    _sample(out, step, t_ev, w)
+    if next_sample <= t_ev:
+        next_sample = _write_samples(out, step, t_ev, w)
     if step.method == RK4:
         V = w.V
         rk4_advance(t_a, theta * h, w.ya, w.fa, V[4], V[5], V[6], w.ytmp, w.ye, phase, dyn)
@@ -472,7 +505,7 @@ def _event_state(dyn, theta, step, phase, w, out):
     else:
         nv = weights(step.method, theta, h, w.wv, w.dwv)
         interpolate(w.V, nv, w.wv, w.ye, w.ye.shape[0])
-    return t_ev
+    return t_ev, next_sample
 
 
 # --- the event handlers
@@ -483,11 +516,11 @@ def _impact(dyn, law, tol, limits, cur, mode, hold, t_ev, w, out):
     returns (status, next event, ...): a contact decision when ``holds_after_impact`` says
     the beam should stay (or it touched without approach velocity), else none."""
     counters = out.counters
-    n = dyn.omega.shape[0]
-    phi = dyn.phi
+    modes = dyn.modes
+    n = modes.shape[1]
     ya = w.ya
     ye = w.ye
-    v_minus = _dot(phi, ye, n, n)
+    v_minus = _dot(modes, PHI, ye, n)
     if not v_minus > 0.0:
         # touching without approach velocity: no impact, decide
         _copy(ye, ya)
@@ -497,11 +530,11 @@ def _impact(dyn, law, tol, limits, cur, mode, hold, t_ev, w, out):
         _copy(ye, ya)
         return st.CAPACITY, _EV_NONE, Cursor(t_ev, cur.gap, cur.rate, cur.force), mode, hold
     unit_u = dyn.unit_u
-    e_minus = _energy(ye, dyn)
-    p = apply_impact(law.code, ye[n:2 * n], phi, unit_u, law.restitution, law.collocation,
-                     w.collision, v_minus)
-    v_plus = _dot(phi, ye, n, n)
-    e_plus = _energy(ye, dyn)
+    e_minus = _energy(ye, modes)
+    p = apply_impact(law.code, ye[n:2 * n], modes[PHI], unit_u, law.restitution,
+                     law.collocation, w.collision, v_minus)
+    v_plus = _dot(modes, PHI, ye, n)
+    e_plus = _energy(ye, modes)
     if t_ev >= limits.t_record:
         write_record(out.impacts, row, t_ev, v_minus, v_plus, e_minus, e_plus, p, 0.0, 0.0)
         counters[rec.RECORDED] = row + 1
@@ -510,7 +543,7 @@ def _impact(dyn, law, tol, limits, cur, mode, hold, t_ev, w, out):
     counters[rec.ENERGY_LOST] += e_minus - e_plus
     counters[rec.MIN_IMPACT_VELOCITY] = min(counters[rec.MIN_IMPACT_VELOCITY], v_minus)
     _copy(ye, ya)
-    cur = Cursor(t_ev, _dot(phi, ya, 0, n) - 1.0, v_plus, cur.force)
+    cur = Cursor(t_ev, _dot(modes, PHI, ya, 0) - 1.0, v_plus, cur.force)
     mode = Mode(mode.phase, True, mode.decisions)
     if counters[rec.IMPACTS] >= limits.max_impacts:
         return st.MAX_IMPACTS, _EV_NONE, cur, mode, hold
@@ -531,10 +564,11 @@ def _decide(dyn, law, cur, mode, hold, w, out):
     status = decision_status(decisions, int(counters[rec.STICKS]), out.sticks.shape[0])
     if status != st.OK:
         return status, cur, Mode(mode.phase, mode.leaving, decisions), hold
-    n = dyn.omega.shape[0]
+    modes = dyn.modes
+    n = modes.shape[1]
     ya = w.ya
-    counters[rec.ENERGY_LOST] += project_to_stop(ya[:n], ya[n:2 * n], dyn.phi, dyn.unit_u,
-                                                 dyn.omega)
+    counters[rec.ENERGY_LOST] += project_to_stop(ya[:n], ya[n:2 * n], modes[PHI], dyn.unit_u,
+                                                 modes[OMEGA])
     lam = _free_gap_acc(cur.t, ya, dyn) / dyn.unit_u
     if lam > 0.0:
         start = accumulation_point(cur.t, hold.last_impact, hold.impact_before,
@@ -549,15 +583,16 @@ def _release(dyn, cur, hold, t_ev, w, out):
     """HELD -> FLIGHT at the event state: the held interval recorded, the state put on the
     stop, leaving it."""
     counters = out.counters
-    n = dyn.omega.shape[0]
+    modes = dyn.modes
+    n = modes.shape[1]
     ya = w.ya
     lam_rel = _free_gap_acc(t_ev, w.ye, dyn) / dyn.unit_u
     row = int(counters[rec.STICKS])
     write_stick(out.sticks, row, hold.start, t_ev, hold.force_start, lam_rel)
     counters[rec.STICKS] = row + 1
     _copy(w.ye, ya)
-    counters[rec.ENERGY_LOST] += project_to_stop(ya[:n], ya[n:2 * n], dyn.phi, dyn.unit_u,
-                                                 dyn.omega)
+    counters[rec.ENERGY_LOST] += project_to_stop(ya[:n], ya[n:2 * n], modes[PHI], dyn.unit_u,
+                                                 modes[OMEGA])
     return Cursor(t_ev, 0.0, 0.0, cur.force), Mode(FLIGHT, True, 0)
 
 
@@ -566,14 +601,15 @@ def _enter(dyn, limits, cur, mode, contact, t_ev, w, out):
     """FLIGHT -> CONTACT (penalty) at the event state; its record's slot is reserved here
     (CAPACITY when there is none)."""
     counters = out.counters
-    n = dyn.omega.shape[0]
+    modes = dyn.modes
+    n = modes.shape[1]
     ya = w.ya
     _copy(w.ye, ya)
     if t_ev >= limits.t_record and counters[rec.RECORDED] >= out.impacts.shape[0]:
         return st.CAPACITY, Cursor(t_ev, cur.gap, cur.rate, cur.force), mode, contact
-    gap = _dot(dyn.phi, ya, 0, n) - 1.0
-    rate = _dot(dyn.phi, ya, n, n)
-    contact = _open_contact(dyn, t_ev, gap, rate, ya, counters)
+    gap = _dot(modes, PHI, ya, 0) - 1.0
+    rate = _dot(modes, PHI, ya, n)
+    contact = _open_contact(t_ev, gap, rate, ya, modes, counters)
     return (st.OK, Cursor(t_ev, gap, rate, cur.force), Mode(CONTACT, mode.leaving,
                                                             mode.decisions), contact)
 
@@ -582,16 +618,17 @@ def _enter(dyn, limits, cur, mode, contact, t_ev, w, out):
 def _exit(dyn, limits, cur, mode, contact, t_ev, w, out):
     """CONTACT -> FLIGHT at the event state: the contact recorded (from t_record on)."""
     counters = out.counters
-    n = dyn.omega.shape[0]
+    modes = dyn.modes
+    n = modes.shape[1]
     ya = w.ya
     _copy(w.ye, ya)
-    gap = _dot(dyn.phi, ya, 0, n) - 1.0
-    rate = _dot(dyn.phi, ya, n, n)
+    gap = _dot(modes, PHI, ya, 0) - 1.0
+    rate = _dot(modes, PHI, ya, n)
     if contact.start >= limits.t_record:
         row = int(counters[rec.RECORDED])
         write_record(out.impacts, row, contact.start, contact.velocity, rate, contact.energy,
-                     _energy(ya, dyn), contact.impulse - ya[2 * n + 2], t_ev - contact.start,
-                     contact.depth)
+                     _energy(ya, modes), contact.impulse - ya[2 * n + 2],
+                     t_ev - contact.start, contact.depth)
         counters[rec.RECORDED] = row + 1
     cur = Cursor(t_ev, gap, rate, cur.force)
     mode = Mode(FLIGHT, mode.leaving, mode.decisions)

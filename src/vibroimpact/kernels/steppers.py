@@ -30,16 +30,26 @@ HELD = 2
 
 N_AUX = 4                  # W, D, Q, L after eta and eta'
 
+MODE_ROWS = ("w2", "dec2", "phi", "modal_force", "omega", "hold_eta", "hold_rate")
+"""The rows of ``Dynamics.modes``, per mode j: omega_j^2, 2 zeta omega_j, phi_j(x_i), b_j,
+omega_j, and the held contact force's coefficients (U lam = phi . a_free = hold_eta . eta +
+hold_rate . eta' + phi_force sin(Omega t): hold_eta = -omega^2 phi, hold_rate = -2 zeta
+omega phi)."""
+W2, DEC2, PHI, FORCE, OMEGA, HOLD_ETA, HOLD_RATE = range(len(MODE_ROWS))
+
 Dynamics = namedtuple("Dynamics", (
-    "omega", "w2", "dec2", "phi", "modal_force", "forced", "forcing_omega", "unit_u",
-    "stiffness", "exponent", "contact_damping", "audit",
-    "phi_force", "hold_eta", "hold_rate", "t_scale"))
-"""The right-hand side's parameters, per scene: omega, omega^2, 2 zeta omega, phi(x_i), the
-modal force b, whether it is on, Omega, U = sum phi_j^2 (all scene modes), the penalty law
-(K, e, c; K = 0 for the other laws), ``audit`` (integrate W and D); and the constants of the
-event functionals: phi_force = phi . b, and phi . a_free = hold_eta . eta + hold_rate . eta'
-+ phi_force sin(Omega t) (hold_eta = -omega^2 phi, hold_rate = -2 zeta omega phi), t_scale =
-1 / max omega."""
+    "modes", "forced", "forcing_omega", "unit_u", "stiffness", "exponent", "contact_damping",
+    "audit", "phi_force", "t_scale"))
+"""The right-hand side's parameters, per scene: the per-mode constants ``modes`` (rows
+``MODE_ROWS``), whether the force is on, Omega, U = sum phi_j^2 (all scene modes), the
+penalty law (K, e, c; K = 0 for the other laws), ``audit`` (integrate W and D), phi_force =
+phi . b and t_scale = 1 / max omega.  One array, not seven: numba updates the reference
+count of every array in a tuple handed to an inlined function, and ``rhs`` runs several
+times per step (measured: seven arrays cost the integrators about a factor 2)."""
+
+Stages = namedtuple("Stages", ("V", "ya", "fa", "yb", "fb", "ytmp", "ftmp"))
+"""The vectors of a step: V (rk4: ya, fa, yb, fb, k2, k3, k4; dopri5: ya, K1..K7), the step
+ends and their derivatives (views of V; dopri5's yb is its own), stage scratch."""
 
 Method = namedtuple("Method", ("code", "dt", "rtol", "atol", "max_step"))
 """RK4 (fixed step dt) or DOPRI5 (rtol, atol on eta and eta', steps at most max_step)."""
@@ -61,21 +71,18 @@ _DP_E = np.array([-71.0 / 57600.0, 0.0, 71.0 / 16695.0, -71.0 / 1920.0, 17253.0 
 @inline_kernel
 def rhs(t, y, dy, phase, dyn):
     """dy = f(t, y) in the given phase.  The forcing sine is evaluated once."""
-    w2 = dyn.w2
-    dec2 = dyn.dec2
-    phi = dyn.phi
-    b = dyn.modal_force
+    modes = dyn.modes
     forced = dyn.forced
     stiff = dyn.stiffness
     expo = dyn.exponent
     cdamp = dyn.contact_damping
-    n = w2.shape[0]
+    n = modes.shape[1]
     s = math.sin(dyn.forcing_omega * t) if forced else 0.0
     for j in range(n):
         v = y[n + j]
-        a = -dec2[j] * v - w2[j] * y[j]
+        a = -modes[DEC2, j] * v - modes[W2, j] * y[j]
         if forced:
-            a += b[j] * s
+            a += modes[FORCE, j] * s
         dy[j] = v
         dy[n + j] = a
     q = 2 * n
@@ -83,8 +90,8 @@ def rhs(t, y, dy, phase, dyn):
         d = -1.0
         dd = 0.0
         for j in range(n):
-            d += phi[j] * y[j]
-            dd += phi[j] * y[n + j]
+            d += modes[PHI, j] * y[j]
+            dd += modes[PHI, j] * y[n + j]
         if expo == 1.0 and cdamp == 0.0:
             # linear spring: K d also for d < 0 inside a stage (the smooth extension keeps
             # the order up to the exit event, which is located at d = 0)
@@ -97,7 +104,7 @@ def rhs(t, y, dy, phase, dyn):
             if f < 0.0:
                 f = 0.0
         for j in range(n):
-            dy[n + j] -= phi[j] * f
+            dy[n + j] -= modes[PHI, j] * f
         dy[q + 2] = f
         dy[q + 3] = (f - el) * dd
     else:
@@ -106,17 +113,17 @@ def rhs(t, y, dy, phase, dyn):
         if phase == HELD:
             pa = 0.0
             for j in range(n):
-                pa += phi[j] * dy[n + j]
+                pa += modes[PHI, j] * dy[n + j]
             c = pa / dyn.unit_u
             for j in range(n):
-                dy[n + j] -= phi[j] * c
+                dy[n + j] -= modes[PHI, j] * c
     if dyn.audit:
         pw = 0.0
         pd = 0.0
         for j in range(n):
             v = y[n + j]
-            pw += b[j] * v
-            pd += dec2[j] * v * v
+            pw += modes[FORCE, j] * v
+            pd += modes[DEC2, j] * v * v
         dy[q] = pw * s
         dy[q + 1] = pd
     else:
@@ -156,7 +163,7 @@ def _dp_step(t, h, V, yb, ytmp, phase, dyn, rtol, atol):
     k6 = V[6]
     k7 = V[7]
     m = ya.shape[0]
-    n2 = 2 * dyn.w2.shape[0]
+    n2 = 2 * dyn.modes.shape[1]
     for i in range(m):
         ytmp[i] = ya[i] + h * (0.2 * k1[i])
     rhs(t + 0.2 * h, ytmp, k2, phase, dyn)
@@ -202,7 +209,7 @@ def _rms_scaled(x, y0, n2, rtol, atol):
 @kernel
 def _initial_step(t, ya, fa, ytmp, ftmp, phase, dyn, rtol, atol, h_max):
     """Hairer's starting step for an order-4 error estimator (scipy's select_initial_step)."""
-    n2 = 2 * dyn.w2.shape[0]
+    n2 = 2 * dyn.modes.shape[1]
     d0 = _rms_scaled(ya, ya, n2, rtol, atol)
     d1 = _rms_scaled(fa, ya, n2, rtol, atol)
     h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
@@ -226,14 +233,16 @@ def _initial_step(t, ya, fa, ytmp, ftmp, phase, dyn, rtol, atol, h_max):
 
 
 @inline_kernel
-def restart(dyn, method, t_end, t, phase, decisions, ctl, w, counters):
-    """Start afresh from (t, w.ya) after an event: f there and, for dopri5, a new starting step
+def restart(dyn, method, t_end, t, phase, decisions, ctl, s, counters):
+    """Start afresh from (t, s.ya) after an event: f there and, for dopri5, a new starting step
     (shortened after repeated contact decisions, like rk4's, so that the beam creeps on)."""
-    rhs(t, w.ya, w.fa, phase, dyn)
+    ya = s.ya
+    fa = s.fa
+    rhs(t, ya, fa, phase, dyn)
     counters[rec.EVALUATIONS] += 1
     h = ctl.h
     if method.code == DOPRI5:
-        h = _initial_step(t, w.ya, w.fa, w.ytmp, w.ftmp, phase, dyn, method.rtol, method.atol,
+        h = _initial_step(t, ya, fa, s.ytmp, s.ftmp, phase, dyn, method.rtol, method.atol,
                           min(method.max_step, t_end - t))
         counters[rec.EVALUATIONS] += 1
         if decisions >= 2:
@@ -242,10 +251,10 @@ def restart(dyn, method, t_end, t, phase, decisions, ctl, w, counters):
 
 
 @inline_kernel
-def take_step(dyn, method, t_end, max_steps, t, phase, decisions, ctl, w, counters):
-    """Try one step from (t, w.ya) with f = w.fa: rk4 of dt (shortened after repeated contact
-    decisions), dopri5 of the controller's h with its error test; the end state in w.yb, f
-    there in w.fb (FSAL).  Returns (status, accepted, control, step); a rejected dopri5 step
+def take_step(dyn, method, t_end, max_steps, t, phase, decisions, ctl, s, counters):
+    """Try one step from (t, s.ya) with f = s.fa: rk4 of dt (shortened after repeated contact
+    decisions), dopri5 of the controller's h with its error test; the end state in s.yb, f
+    there in s.fb (FSAL).  Returns (status, accepted, control, step); a rejected dopri5 step
     shrinks the controller's h, a step that cannot advance t is a status."""
     if counters[rec.STEPS] + counters[rec.REJECTED_STEPS] >= max_steps:
         return st.MAX_STEPS, False, ctl, Step(method.code, t, 0.0, t, 0.0)
@@ -272,12 +281,13 @@ def take_step(dyn, method, t_end, max_steps, t, phase, decisions, ctl, w, counte
     err = 0.0
     nonfinite = ctl.nonfinite
     if method.code == RK4:
-        V = w.V
-        rk4_advance(t, h, w.ya, w.fa, V[4], V[5], V[6], w.ytmp, w.yb, phase, dyn)
-        rhs(t_b, w.yb, w.fb, phase, dyn)
+        V = s.V
+        yb = s.yb
+        rk4_advance(t, h, s.ya, s.fa, V[4], V[5], V[6], s.ytmp, yb, phase, dyn)
+        rhs(t_b, yb, s.fb, phase, dyn)
         counters[rec.EVALUATIONS] += 4
     else:
-        err = _dp_step(t, h, w.V, w.yb, w.ytmp, phase, dyn, method.rtol, method.atol)
+        err = _dp_step(t, h, s.V, s.yb, s.ytmp, phase, dyn, method.rtol, method.atol)
         counters[rec.EVALUATIONS] += 6
         if not err <= 1.0:
             counters[rec.REJECTED_STEPS] += 1
