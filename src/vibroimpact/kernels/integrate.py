@@ -45,9 +45,9 @@ float64, exact below 2^53).
 Speed: every array handed to an inlined function (alone or inside a tuple) costs numba a
 reference-count update, and when the body also calls a compiled function LLVM cannot remove
 it.  So what runs every step (``take_step``, ``_crossing``, ``_accept``) is inlined and
-takes the few arrays it touches (``Stages``, ``Dynamics``: small tuples, indexing the rows
-of ``Dynamics.modes`` in place); what runs at events and samples is compiled on its own and
-takes the whole ``Work``.
+takes the few arrays it touches one by one (and ``Dynamics``, one array: the rows of
+``Dynamics.modes`` are indexed in place); what runs at events and samples is compiled on its
+own and takes the whole ``Work``.
 Kernels never raise: they return a status code of ``status``.
 """
 
@@ -66,7 +66,7 @@ from .flight import modal_energy
 from .impact import apply_impact
 from .records import write_record, write_stick
 from .steppers import (CONTACT, DEC2, FLIGHT, HELD, HOLD_ETA, HOLD_RATE, N_AUX, OMEGA, PHI, RK4,
-                       W2, Control, Stages, Step, grow_step, restart, rk4_advance, take_step)
+                       W2, Control, Step, grow_step, restart, rk4_advance, take_step)
 
 _EPS4 = 4.0 * 2.220446049250313e-16
 
@@ -95,8 +95,10 @@ Output = namedtuple("Output", ("sample_times", "samples", "impacts", "sticks", "
 
 Work = namedtuple("Work", ("V", "ya", "fa", "yb", "fb", "ytmp", "ftmp", "ye", "collision",
                            "wv", "dwv", "proj", "proj2", "zeros"))
-"""Scratch of one run: the step's vectors (as in ``Stages``), the event state ye, the impact
-maps' scratch, the interpolant's weights and the event functionals' projections."""
+"""Scratch of one run: V the step's vectors (rk4: ya, fa, yb, fb, k2, k3, k4; dopri5: ya,
+K1..K7), the step ends and their derivatives (views of V; dopri5's yb is its own), stage
+scratch, the event state ye, the impact maps' scratch, the interpolant's weights and the
+event functionals' projections."""
 
 Cursor = namedtuple("Cursor", ("t", "gap", "rate", "force"))
 """Where the integration stands: time, gap g, its rate g' and (HELD) the contact force lam."""
@@ -123,7 +125,7 @@ def run_integrator(dyn, law, method, tol, limits, out, eta, deta, t_start):
     -int f dt, the sign convention of the impact laws' (v+ - v-)/U and of exact),
     sticks[:STICKS] the held intervals, samples[:SAMPLES] (eta, eta') at sample_times."""
     w = _workspace(eta.shape[0], method.code)
-    stages = Stages(w.V, w.ya, w.fa, w.yb, w.fb, w.ytmp, w.ftmp)
+    V, ya, fa, yb, fb = w.V, w.ya, w.fa, w.yb, w.fb     # the per-step phases take them singly
     counters = out.counters
     cur, mode, contact, next_sample = _start(dyn, law, out, eta, deta, t_start, w)
     ctl = Control(method.dt, False, False, True)
@@ -133,23 +135,22 @@ def run_integrator(dyn, law, method, tol, limits, out, eta, deta, t_start):
     status = st.OK
     while cur.t < limits.t_end:
         if ctl.restart:
-            ctl = restart(dyn, method, limits.t_end, cur.t, mode.phase, mode.decisions, ctl,
-                          stages, counters)
+            ctl = restart(dyn, method, limits.t_end, cur.t, mode, ctl, ya, fa, w.ytmp, w.ftmp,
+                          counters)
         if mode.phase == FLIGHT and cur.gap >= 0.0 and cur.rate > 0.0:
             # touching the stop and moving into it: the event is now
             ev = _EV_ENTRY if law.penalty else _EV_IMPACT
             theta = 0.0
             step = Step(method.code, cur.t, 0.0, cur.t, 0.0)
         else:
-            status, accepted, ctl, step = take_step(dyn, method, limits.t_end,
-                                                    limits.max_steps, cur.t, mode.phase,
-                                                    mode.decisions, ctl, stages, counters)
+            status, accepted, ctl, step = take_step(dyn, method, limits, cur.t, mode, ctl, V,
+                                                    yb, fb, w.ytmp, counters)
             if status != st.OK:
                 break
             if not accepted:
                 continue
             status, ev, end, contact = _crossing(dyn, law.penalty, cur, mode, contact,
-                                                 step.t_next, w.yb)
+                                                 step.t_next, yb)
             if status != st.OK:
                 break
             theta = 0.0
@@ -161,7 +162,7 @@ def run_integrator(dyn, law, method, tol, limits, out, eta, deta, t_start):
             if ev == _EV_NONE:
                 if next_sample <= step.t_next:
                     next_sample = _write_samples(out, step, step.t_next, w)
-                cur, mode = _accept(dyn, end, mode, stages)
+                cur, mode = _accept(dyn, end, mode, ya, fa, yb, fb)
                 ctl = grow_step(step, ctl)
                 continue
         t_ev, next_sample = _event_state(dyn, theta, step, mode.phase, next_sample, w, out)
@@ -473,12 +474,12 @@ def _locate_exit(dyn, cur, end, depth, step, noise, xtol, w, counters):
 
 
 @inline_kernel
-def _accept(dyn, end, mode, s):
+def _accept(dyn, end, mode, ya, fa, yb, fb):
     """Move to the step end, (ya, fa) = (yb, fb); clear of the stop after leaving it, the
     contact decisions start over."""
-    ya = s.ya
-    _copy(s.yb, ya)
-    _copy(s.fb, s.fa)
+    for i in range(ya.shape[0]):
+        ya[i] = yb[i]
+        fa[i] = fb[i]
     if (mode.phase == FLIGHT and mode.leaving
             and end.gap < -GAP_NOISE * (1.0 + _abs_dot(dyn.modes, PHI, ya, 0))):
         mode = Mode(mode.phase, False, 0)

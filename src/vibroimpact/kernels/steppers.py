@@ -47,10 +47,6 @@ phi . b and t_scale = 1 / max omega.  One array, not seven: numba updates the re
 count of every array in a tuple handed to an inlined function, and ``rhs`` runs several
 times per step (measured: seven arrays cost the integrators about a factor 2)."""
 
-Stages = namedtuple("Stages", ("V", "ya", "fa", "yb", "fb", "ytmp", "ftmp"))
-"""The vectors of a step: V (rk4: ya, fa, yb, fb, k2, k3, k4; dopri5: ya, K1..K7), the step
-ends and their derivatives (views of V; dopri5's yb is its own), stage scratch."""
-
 Method = namedtuple("Method", ("code", "dt", "rtol", "atol", "max_step"))
 """RK4 (fixed step dt) or DOPRI5 (rtol, atol on eta and eta', steps at most max_step)."""
 
@@ -233,30 +229,34 @@ def _initial_step(t, ya, fa, ytmp, ftmp, phase, dyn, rtol, atol, h_max):
 
 
 @inline_kernel
-def restart(dyn, method, t_end, t, phase, decisions, ctl, s, counters):
-    """Start afresh from (t, s.ya) after an event: f there and, for dopri5, a new starting step
-    (shortened after repeated contact decisions, like rk4's, so that the beam creeps on)."""
-    ya = s.ya
-    fa = s.fa
-    rhs(t, ya, fa, phase, dyn)
+def restart(dyn, method, t_end, t, mode, ctl, ya, fa, ytmp, ftmp, counters):
+    """Start afresh from (t, ya) after an event: fa = f there and, for dopri5, a new starting
+    step (shortened after repeated contact decisions, like rk4's, so that the beam creeps
+    on)."""
+    rhs(t, ya, fa, mode.phase, dyn)
     counters[rec.EVALUATIONS] += 1
     h = ctl.h
     if method.code == DOPRI5:
-        h = _initial_step(t, ya, fa, s.ytmp, s.ftmp, phase, dyn, method.rtol, method.atol,
+        h = _initial_step(t, ya, fa, ytmp, ftmp, mode.phase, dyn, method.rtol, method.atol,
                           min(method.max_step, t_end - t))
         counters[rec.EVALUATIONS] += 1
-        if decisions >= 2:
-            h *= 0.25 ** (decisions - 1)
+        if mode.decisions >= 2:
+            h *= 0.25 ** (mode.decisions - 1)
     return Control(h, ctl.last_rejected, ctl.nonfinite, False)
 
 
 @inline_kernel
-def take_step(dyn, method, t_end, max_steps, t, phase, decisions, ctl, s, counters):
-    """Try one step from (t, s.ya) with f = s.fa: rk4 of dt (shortened after repeated contact
-    decisions), dopri5 of the controller's h with its error test; the end state in s.yb, f
-    there in s.fb (FSAL).  Returns (status, accepted, control, step); a rejected dopri5 step
-    shrinks the controller's h, a step that cannot advance t is a status."""
-    if counters[rec.STEPS] + counters[rec.REJECTED_STEPS] >= max_steps:
+def take_step(dyn, method, limits, t, mode, ctl, V, yb, fb, ytmp, counters):
+    """Try one step from (t, ya = V[0]) with fa = V[1] = f there: rk4 of dt (shortened after
+    repeated contact decisions), dopri5 of the controller's h with its error test; the end
+    state in yb, f there in fb (FSAL: dopri5's fb is V[7]).  Returns (status, accepted,
+    control, step); a rejected dopri5 step shrinks the controller's h, a step that cannot
+    advance t is a status.  The arrays come one by one: each array handed to an inlined
+    function costs a reference-count update, and this runs every step."""
+    phase = mode.phase
+    decisions = mode.decisions
+    t_end = limits.t_end
+    if counters[rec.STEPS] + counters[rec.REJECTED_STEPS] >= limits.max_steps:
         return st.MAX_STEPS, False, ctl, Step(method.code, t, 0.0, t, 0.0)
     if method.code == RK4:
         h = method.dt * (0.25 ** (decisions - 1) if decisions >= 2 else 1.0)
@@ -281,13 +281,11 @@ def take_step(dyn, method, t_end, max_steps, t, phase, decisions, ctl, s, counte
     err = 0.0
     nonfinite = ctl.nonfinite
     if method.code == RK4:
-        V = s.V
-        yb = s.yb
-        rk4_advance(t, h, s.ya, s.fa, V[4], V[5], V[6], s.ytmp, yb, phase, dyn)
-        rhs(t_b, yb, s.fb, phase, dyn)
+        rk4_advance(t, h, V[0], V[1], V[4], V[5], V[6], ytmp, yb, phase, dyn)
+        rhs(t_b, yb, fb, phase, dyn)
         counters[rec.EVALUATIONS] += 4
     else:
-        err = _dp_step(t, h, s.V, s.yb, s.ytmp, phase, dyn, method.rtol, method.atol)
+        err = _dp_step(t, h, V, yb, ytmp, phase, dyn, method.rtol, method.atol)
         counters[rec.EVALUATIONS] += 6
         if not err <= 1.0:
             counters[rec.REJECTED_STEPS] += 1
