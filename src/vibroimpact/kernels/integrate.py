@@ -32,22 +32,24 @@ The loop of ``run_integrator``::
                         _impact (-> _decide) | _decide | _release | _enter | _exit
 
 Per-scene constants (named tuples built once in Python, ``engine.integrators``):
-``steppers.Dynamics`` (the right-hand side, its per-mode constants in one array with named
-rows), ``Law``, ``steppers.Method``, ``Tolerances``; per call ``Limits`` and ``Output`` (the buffers written).  Per-run state,
-scalars only, returned by the phase functions: ``Cursor`` (time, gap, gap rate and held force
-at the step start; the state vector itself is ``Work.ya``), ``Mode`` (phase and
-contact-decision state), ``steppers.Control`` (the step-size controller), ``steppers.Step``
-(the accepted step), ``Hold`` (the impacts before sticking and the held interval),
-``Contact`` (the penalty contact in progress) and the next sample time.  The tallies are
-written as they happen into ``Output.counters`` through ``records``' named indices (counts as
-float64, exact below 2^53).
+``steppers.Dynamics`` (the right-hand side; its per-mode constants one array with named
+rows), ``Law``, ``steppers.Method``, ``Tolerances``; per call ``Limits`` and ``Output`` (the
+buffers written).  Per-run state, scalars only, returned by the phase functions: ``Cursor``
+(time, gap, gap rate and held force at the step start; the state vector itself is
+``Work.ya``), ``Mode`` (phase and contact-decision state), ``steppers.Control`` (the
+step-size controller), ``steppers.Step`` (the accepted step), ``Hold`` (the impacts before
+sticking and the held interval), ``Contact`` (the penalty contact in progress) and the next
+sample time.  The tallies are written as they happen into ``Output.counters`` through
+``records``' named indices (counts as float64, exact below 2^53).
 
 Speed: every array handed to an inlined function (alone or inside a tuple) costs numba a
-reference-count update, and when the body also calls a compiled function LLVM cannot remove
-it.  So what runs every step (``take_step``, ``_crossing``, ``_accept``) is inlined and
-takes the few arrays it touches one by one (and ``Dynamics``, one array: the rows of
-``Dynamics.modes`` are indexed in place); what runs at events and samples is compiled on its
-own and takes the whole ``Work``.
+reference-count update per call, which LLVM cannot remove once the body also calls a
+compiled function.  So what runs every step (``take_step``, ``_crossing``, ``_accept``) is
+inlined and takes the few arrays it touches one by one (and ``Dynamics``, holding one array
+whose rows are indexed in place); what runs at events and samples is compiled on its own and
+takes the whole ``Work``.  (A first version passing ``Work`` and seven-array constants
+to every phase ran 2-3 times slower than the monolithic loop it replaced.)
+
 Kernels never raise: they return a status code of ``status``.
 """
 

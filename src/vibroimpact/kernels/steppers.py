@@ -44,8 +44,8 @@ Dynamics = namedtuple("Dynamics", (
 ``MODE_ROWS``), whether the force is on, Omega, U = sum phi_j^2 (all scene modes), the
 penalty law (K, e, c; K = 0 for the other laws), ``audit`` (integrate W and D), phi_force =
 phi . b and t_scale = 1 / max omega.  One array, not seven: numba updates the reference
-count of every array in a tuple handed to an inlined function, and ``rhs`` runs several
-times per step (measured: seven arrays cost the integrators about a factor 2)."""
+count of every array in a tuple handed to an inlined function, and ``rhs`` runs four to
+seven times per step (see ``integrate``'s note on speed)."""
 
 Method = namedtuple("Method", ("code", "dt", "rtol", "atol", "max_step"))
 """RK4 (fixed step dt) or DOPRI5 (rtol, atol on eta and eta', steps at most max_step)."""
