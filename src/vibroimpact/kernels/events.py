@@ -1,8 +1,9 @@
 """Certified event location for the gap g(t) = w(x_i, t) - 1.
 
 Three small pieces (as in scipy's ``_ivp``): a bound that says how far the flight may go with
-no impact, a safeguarded Newton refinement of a bracketed root, and a refinement of a local
-maximum of g (for the grazing margin).
+no impact (``certified_step``), a safeguarded Newton refinement of a bracketed root
+(``refine_gap_root``), and a refinement of a local maximum of g (``refine_gap_maximum``, for
+the grazing margin).
 
 The bound.  For each mode, A_j = sqrt(eta_j'^2 + omega_j^2 eta_j^2) can grow at most at rate
 |b_j| (damping only removes energy), so over [t, t + H]
@@ -19,7 +20,30 @@ Approaching a transversal crossing from below these steps converge quadratically
 
 import math
 
-from ._jit import inline_kernel
+from ._jit import inline_kernel, kernel
+from .decisions import GAP_NOISE, dot
+from .flight import fly, modal_acceleration
+
+MAX_ROOT_ITERATIONS = 200
+MAX_GRAZE_ITERATIONS = 40
+
+
+@inline_kernel
+def gap_noise(phi_i, eta):
+    """Rounding level of g = phi_i . eta - 1: GAP_NOISE (1 + sum |phi_j eta_j|)."""
+    s = 0.0
+    for j in range(phi_i.shape[0]):
+        s += abs(phi_i[j] * eta[j])
+    return GAP_NOISE * (1.0 + s)
+
+
+@inline_kernel
+def gap_curvature(t, eta, deta, flight, phi_i):
+    """g'' = phi_i . eta'' at time t from the equation of motion."""
+    s = 0.0
+    for j in range(phi_i.shape[0]):
+        s += phi_i[j] * modal_acceleration(t, eta, deta, flight, j)
+    return s
 
 
 @inline_kernel
@@ -87,3 +111,58 @@ def newton_bisect_step(x, f, df, lo, hi):
         if lo < xn < hi:
             return xn
     return 0.5 * (lo + hi)
+
+
+@kernel
+def refine_gap_root(lo, hi, g_lo, g_hi, base, flight, phi_i, time_rtol, time_scale, eta_out,
+                    deta_out):
+    """Root of g in [lo, hi] (g_lo < 0 < g_hi) of the flight from ``base``, its state into
+    (eta_out, deta_out); returns (time, ok, iterations).
+
+    Stops when Newton's step is below time_rtol (|t| + time_scale), or when |g| is at its own
+    rounding level (``gap_noise``).
+    """
+    x = hi - g_hi * (hi - lo) / (g_hi - g_lo)
+    for it in range(MAX_ROOT_ITERATIONS):
+        fly(x, base, flight, eta_out, deta_out)
+        g = dot(phi_i, eta_out) - 1.0
+        if abs(g) <= gap_noise(phi_i, eta_out):
+            return x, True, it + 1     # at the rounding level of g itself
+        if g < 0.0:
+            lo = x
+        else:
+            hi = x
+        dg = dot(phi_i, deta_out)
+        xtol = time_rtol * (abs(x) + time_scale)
+        if dg > 0.0 and abs(g) <= xtol * dg:
+            return x, True, it + 1     # Newton's own step is below the tolerance
+        xn = newton_bisect_step(x, g, dg, lo, hi)
+        if hi - lo <= xtol:
+            fly(xn, base, flight, eta_out, deta_out)
+            return xn, True, it + 2
+        x = xn
+    return x, False, MAX_ROOT_ITERATIONS
+
+
+@kernel
+def refine_gap_maximum(t_a, t_b, dg_a, dg_b, base, flight, phi_i, eta_work, deta_work):
+    """Largest g on [t_a, t_b] where g' goes from > 0 to <= 0 (safeguarded Newton on g');
+    returns (g_max, evaluations)."""
+    lo = t_a
+    hi = t_b
+    x = lo - dg_a * (hi - lo) / (dg_b - dg_a)
+    g = -math.inf
+    for it in range(MAX_GRAZE_ITERATIONS):
+        fly(x, base, flight, eta_work, deta_work)
+        g = dot(phi_i, eta_work) - 1.0
+        dg = dot(phi_i, deta_work)
+        if dg > 0.0:
+            lo = x
+        else:
+            hi = x
+        ddg = gap_curvature(x, eta_work, deta_work, flight, phi_i)
+        xn = newton_bisect_step(x, dg, ddg, lo, hi)
+        if abs(xn - x) <= 1e-12 * (abs(x) + 1.0) or hi - lo <= 1e-12 * (abs(x) + 1.0):
+            return g, it + 1
+        x = xn
+    return g, MAX_GRAZE_ITERATIONS

@@ -15,10 +15,23 @@ accumulated, so long horizons keep the phase.
 """
 
 import math
+from collections import namedtuple
 
 import numpy as np
 
 from ._jit import inline_kernel, kernel
+
+Flight = namedtuple("Flight", ["omega", "decay", "omega_d", "b", "forcing_omega", "forced",
+                               "inv1", "inv2", "dist1", "dist2", "inv_wd"])
+"""Per-scene constants of the flight (``flight_model``): the modal frequencies omega, decay
+rates a = zeta omega, damped frequencies omega_d, modal forces b, the forcing frequency Omega
+and whether the beam is forced, plus the Duhamel constants of mu = -a + i omega_d and its
+conjugate: inv1/inv2 = 1/(lam - i Omega), dist1/dist2 = |lam - i Omega|, inv_wd = 1/omega_d."""
+
+FlightBase = namedtuple("FlightBase", ["t", "phase", "eta", "deta"])
+"""Where the current flight segment starts: time t0, forcing phase e^{i Omega t0} and the modal
+state (eta, eta') there.  Every state of the segment is propagated from it (``fly``), so no
+error accumulates inside a segment."""
 
 PHI1_SERIES_RADIUS = 0.25  # |z| below which phi1 uses its Taylor series (13 terms: < 3e-18)
 
@@ -57,7 +70,7 @@ def _duhamel_j(lam, e_lam_h, e_iwh, i_omega, inv_d, dist, h):
 
 @kernel
 def flight_model(omega, decay, omega_d, b, forcing_omega, forced):
-    """Bundle the per-scene constants of the flight into one tuple (built once per run).
+    """The ``Flight`` constants of a scene (built once per run, in Python).
 
     Adds, for lam = mu and conj(mu), mu = -a + i omega_d, the Duhamel constants
     1/(lam - i Omega) and |lam - i Omega| (inverse 0 where lam = i Omega exactly).
@@ -77,7 +90,8 @@ def flight_model(omega, decay, omega_d, b, forcing_omega, forced):
         if d2 != 0.0:
             inv2[j] = 1.0 / d2
     inv_wd = 1.0 / omega_d
-    return (omega, decay, omega_d, b, forcing_omega, forced, inv1, inv2, dist1, dist2, inv_wd)
+    return Flight(omega, decay, omega_d, b, forcing_omega, forced, inv1, inv2, dist1, dist2,
+                  inv_wd)
 
 
 @inline_kernel
@@ -96,13 +110,23 @@ def _sin_over(s, wd, h):
 
 
 @inline_kernel
-def flight_state(h, ph0, eta0, deta0, fm, eta_out, deta_out):
+def flight_state(h, ph0, eta0, deta0, flight, eta_out, deta_out):
     """Modal state at t0 + h from (eta0, deta0) at t0; writes eta_out, deta_out.
 
-    ``ph0`` = forcing_phase(Omega, t0), ``fm`` = flight_model(...).  Without forcing
-    (``forced`` False) no forcing term is computed.
+    ``ph0`` = forcing_phase(Omega, t0), ``flight`` = flight_model(...).  Without forcing
+    (``flight.forced`` False) no forcing term is computed.
     """
-    omega, decay, omega_d, b, forcing_omega, forced, inv1, inv2, dist1, dist2, inv_wd = fm
+    omega = flight.omega
+    decay = flight.decay
+    omega_d = flight.omega_d
+    b = flight.b
+    forcing_omega = flight.forcing_omega
+    forced = flight.forced
+    inv1 = flight.inv1
+    inv2 = flight.inv2
+    dist1 = flight.dist1
+    dist2 = flight.dist2
+    inv_wd = flight.inv_wd
     n = omega.shape[0]
     if forced:
         e_iwh = complex(math.cos(forcing_omega * h), math.sin(forcing_omega * h))
@@ -131,12 +155,18 @@ def flight_state(h, ph0, eta0, deta0, fm, eta_out, deta_out):
 
 
 @inline_kernel
-def modal_acceleration(t, eta, deta, fm, j):
+def fly(t, base, flight, eta_out, deta_out):
+    """Modal state at time t of the flight segment that starts at ``base``."""
+    flight_state(t - base.t, base.phase, base.eta, base.deta, flight, eta_out, deta_out)
+
+
+@inline_kernel
+def modal_acceleration(t, eta, deta, flight, j):
     """eta_j'' from the equation of motion at time t."""
-    omega, decay, omega_d, b, forcing_omega, forced = fm[:6]
-    acc = -2.0 * decay[j] * deta[j] - omega[j] * omega[j] * eta[j]
-    if forced:
-        acc += b[j] * math.sin(forcing_omega * t)
+    omega = flight.omega
+    acc = -2.0 * flight.decay[j] * deta[j] - omega[j] * omega[j] * eta[j]
+    if flight.forced:
+        acc += flight.b[j] * math.sin(flight.forcing_omega * t)
     return acc
 
 
@@ -158,8 +188,8 @@ def flight_state_py(h, t0, eta0, deta0, omega, zeta, b, forcing_omega):
     deta = np.empty_like(omega)
     b = np.ascontiguousarray(b, dtype=np.float64)
     forced = bool(forcing_omega > 0.0 and np.any(b != 0.0))
-    fm = flight_model(omega, decay, omega_d, b, float(forcing_omega), forced)
+    flight = flight_model(omega, decay, omega_d, b, float(forcing_omega), forced)
     flight_state(float(h), forcing_phase(float(forcing_omega), float(t0)),
                  np.ascontiguousarray(eta0, dtype=np.float64),
-                 np.ascontiguousarray(deta0, dtype=np.float64), fm, eta, deta)
+                 np.ascontiguousarray(deta0, dtype=np.float64), flight, eta, deta)
     return eta, deta

@@ -13,19 +13,33 @@ g0.re, g0.im, g1.re, g1.im, c.re, c.im (each of length r); ``matrices`` = V.re, 
 Vinv^T.re, Vinv^T.im (each 2m x r).  Only r representative modes are kept: of each complex
 conjugate pair only one, with its V column and c doubled (the state is real, so the
 conjugate mode's contribution is the complex conjugate of this one's).
+
+The penalty contact phase (engine/contact.py) has the same form, with the penetration
+g = w(x_i) - 1 in the role of lam (beta = 0): the functions below serve both, and call the
+phase's output lam whichever it is.
 """
 
 import math
+from collections import namedtuple
 
 import numpy as np
 
 from ._jit import kernel
 from .flight import _duhamel_j
 
+StopSystem = namedtuple("StopSystem", ["d", "g0", "g1", "c", "v", "vinv", "duhamel", "touching",
+                                       "basis", "eta_star", "l0", "beta", "forcing_omega",
+                                       "forced"])
+"""Per-scene constants of the beam on the stop (``stick_model``): the diagonal system
+z' = d z + g0 + g1 sin(Omega t) and its output lam = l0 + Re(c . z) + beta sin(Omega t);
+V and V^-1 (rows: 2m held coordinates s; columns: the r modes z); ``duhamel`` rows 2q, 2q+1 =
+1/(d - i w) and |d - i w| for w = 0, Omega, -Omega; ``touching`` (1.0 where phi_j(x_i) != 0),
+``basis`` Q and ``eta_star`` map z to eta; Omega and whether the beam is forced."""
+
 
 @kernel
-def stick_model(vectors, matrices, forcing_omega):
-    """Unpack the stick system into complex arrays plus its Duhamel constants."""
+def stick_model(vectors, matrices, touching, basis, eta_star, l0, beta, forcing_omega, forced):
+    """The ``StopSystem`` of the packed inputs (complex arrays plus their Duhamel constants)."""
     d = vectors[0] + 1j * vectors[1]
     g0 = vectors[2] + 1j * vectors[3]
     g1 = vectors[4] + 1j * vectors[5]
@@ -40,13 +54,17 @@ def stick_model(vectors, matrices, forcing_omega):
             consts[2 * r + 1, k] = abs(diff)
             if diff != 0.0:
                 consts[2 * r, k] = 1.0 / diff
-    return (d, g0, g1, c, v, vinv, consts)
+    return StopSystem(d, g0, g1, c, v, vinv, consts, touching, basis, eta_star, l0, beta,
+                      forcing_omega, forced)
 
 
 @kernel
-def stick_coordinates(eta, deta, touching, eta_star, basis, sm, z_out):
+def stick_coordinates(eta, deta, system, z_out):
     """z = V^-1 (Q^T (eta - eta*), Q^T eta') for the touching modes."""
-    vinv = sm[5]
+    vinv = system.vinv
+    touching = system.touching
+    eta_star = system.eta_star
+    basis = system.basis
     m = basis.shape[1]
     s = np.zeros(2 * m)
     for r in range(m):
@@ -62,9 +80,14 @@ def stick_coordinates(eta, deta, touching, eta_star, basis, sm, z_out):
 
 
 @kernel
-def stick_propagate(h, t0, z0, sm, forcing_omega, forced, z_out):
+def stick_propagate(h, t0, z0, system, z_out):
     """z(t0 + h) from z0 at t0 (exact, resonance-safe)."""
-    d, g0, g1, c, v, vinv, consts = sm
+    d = system.d
+    g0 = system.g0
+    g1 = system.g1
+    consts = system.duhamel
+    forcing_omega = system.forcing_omega
+    forced = system.forced
     if forced:
         e_p = complex(math.cos(forcing_omega * h), math.sin(forcing_omega * h))
         e_m = e_p.conjugate()
@@ -83,11 +106,16 @@ def stick_propagate(h, t0, z0, sm, forcing_omega, forced, z_out):
 
 
 @kernel
-def stick_force(t, z, sm, l0, beta, forcing_omega):
+def stick_force(t, z, system):
     """(lam, lam') at time t from z(t)."""
-    d, g0, g1, c, v, vinv, consts = sm
+    d = system.d
+    g0 = system.g0
+    g1 = system.g1
+    c = system.c
+    beta = system.beta
+    forcing_omega = system.forcing_omega
     s = math.sin(forcing_omega * t)
-    lam = l0 + beta * s
+    lam = system.l0 + beta * s
     dlam = beta * forcing_omega * math.cos(forcing_omega * t)
     for k in range(d.shape[0]):
         lam += (c[k] * z[k]).real
@@ -96,7 +124,7 @@ def stick_force(t, z, sm, l0, beta, forcing_omega):
 
 
 @kernel
-def stick_force_bound(z, sm, beta, forcing_omega, horizon):
+def stick_force_bound(z, system, horizon):
     """M >= |lam''| over [t, t + horizon].
 
     z'' = d^2 (z + g0/d) + d g1 sin + g1 Omega cos, and y = z + g0/d (the offset from the
@@ -104,8 +132,13 @@ def stick_force_bound(z, sm, beta, forcing_omega, horizon):
     |g1_k| H (Re d <= 0).  Measuring from the equilibrium keeps the static load -- which does
     not oscillate -- out of the bound.
     """
-    d, g0, g1, c, v, vinv, consts = sm
-    m = abs(beta) * forcing_omega * forcing_omega
+    d = system.d
+    g0 = system.g0
+    g1 = system.g1
+    c = system.c
+    consts = system.duhamel
+    forcing_omega = system.forcing_omega
+    m = abs(system.beta) * forcing_omega * forcing_omega
     for k in range(d.shape[0]):
         ad = abs(d[k])
         offset = abs(z[k] + g0[k] * consts[0, k])     # consts[0] = 1/d
@@ -115,9 +148,12 @@ def stick_force_bound(z, sm, beta, forcing_omega, horizon):
 
 
 @kernel
-def stick_state(z, sm, touching, eta_star, basis, eta_out, deta_out):
+def stick_state(z, system, eta_out, deta_out):
     """Write eta, eta' of the touching modes from z (the others are left untouched)."""
-    v = sm[4]
+    v = system.v
+    touching = system.touching
+    eta_star = system.eta_star
+    basis = system.basis
     m = basis.shape[1]
     s = np.zeros(2 * m)
     for r in range(2 * m):
@@ -137,12 +173,17 @@ def stick_state(z, sm, touching, eta_star, basis, eta_out, deta_out):
 
 
 @kernel
-def stick_force_rates(t, z, sm, l0, beta, forcing_omega):
+def stick_force_rates(t, z, system):
     """(lam, lam', lam'') at time t from z(t): z' = d z + g0 + g1 sin, z'' = d z' + g1 Omega cos."""
-    d, g0, g1, c, v, vinv, consts = sm
+    d = system.d
+    g0 = system.g0
+    g1 = system.g1
+    c = system.c
+    beta = system.beta
+    forcing_omega = system.forcing_omega
     s = math.sin(forcing_omega * t)
     co = math.cos(forcing_omega * t)
-    lam = l0 + beta * s
+    lam = system.l0 + beta * s
     dlam = beta * forcing_omega * co
     ddlam = -beta * forcing_omega * forcing_omega * s
     for k in range(d.shape[0]):
@@ -154,26 +195,31 @@ def stick_force_rates(t, z, sm, l0, beta, forcing_omega):
 
 
 @kernel
-def stick_force_integral(t_a, t_b, z_a, z_b, sm, l0, beta, forcing_omega):
+def stick_force_integral(t_a, t_b, z_a, z_b, system):
     """Integral of lam over [t_a, t_b] from z at both ends (closed form: integrating
     z' = d z + g0 + g1 sin gives int z = (z_b - z_a - g0 T - g1 int sin) / d)."""
-    d, g0, g1, c, v, vinv, consts = sm
+    d = system.d
+    g0 = system.g0
+    g1 = system.g1
+    c = system.c
+    consts = system.duhamel
+    forcing_omega = system.forcing_omega
     span = t_b - t_a
     if forcing_omega > 0.0:
         int_sin = (math.cos(forcing_omega * t_a) - math.cos(forcing_omega * t_b)) / forcing_omega
     else:
         int_sin = 0.0
-    total = l0 * span + beta * int_sin
+    total = system.l0 * span + system.beta * int_sin
     for k in range(d.shape[0]):
         total += (c[k] * (z_b[k] - z_a[k] - g0[k] * span - g1[k] * int_sin) * consts[0, k]).real
     return total
 
 
 @kernel
-def stick_force_noise(z, sm, l0):
+def stick_force_noise(z, system):
     """Rounding level of lam = l0 + Re(c . z): 16 eps times the size of its terms."""
-    c = sm[3]
-    s = abs(l0)
+    c = system.c
+    s = abs(system.l0)
     for k in range(c.shape[0]):
         s += abs(c[k]) * abs(z[k])
     return 16.0 * 2.220446049250313e-16 * s

@@ -1,0 +1,103 @@
+"""The flight phase of the ``exact`` driver: one certified step of the free beam, its
+grazing-margin probe, and the samples written along the flight (see exact.py)."""
+
+import math
+
+import numpy as np
+
+from . import records as rec
+from . import status as st
+from ._jit import inline_kernel, kernel
+from .decisions import dot
+from .events import certified_step, gap_noise, refine_gap_maximum, refine_gap_root
+from .exact_state import DECISION, EVENT, FLIGHT, Point
+from .flight import fly
+
+
+@kernel
+def flight_step(flight, stop, law, tol, t_end, buf, counters, base, point):
+    """One certified flight step from the accepted point (buf.eta, buf.deta); returns
+    (point, t_event, phase, status).
+
+    FLIGHT: no event in the step, the point advanced to its end.  EVENT: the gap reaches the
+    stop at t_event, the state there in (buf.trial_eta, buf.trial_deta).  DECISION: back into
+    the stop within one certified step of leaving it (the point stays).  A status other than
+    OK ends the run.
+    """
+    t_a = point.t
+    g_a = point.gap
+    dg_a = point.rate
+    if (g_a >= 0.0 and dg_a > 0.0) or (law.penalty and g_a > 0.0 and not point.leaving):
+        # touching the stop and moving into it: the impact is now
+        _copy(buf.eta, buf.deta, buf.trial_eta, buf.trial_deta)
+        return point, t_a, EVENT, st.OK
+    eb = buf.trial_eta
+    db = buf.trial_deta
+    horizon = min(2.0 * point.step, t_end - t_a)
+    if tol.scan_dt > 0.0:
+        h = tol.scan_dt
+    else:
+        h = certified_step(g_a, dg_a, buf.eta, buf.deta, stop.phi, flight.omega, stop.abs_b,
+                           stop.step_rate, tol.penetration, horizon, tol.grazing_window)
+    t_b = t_end if h >= t_end - t_a else t_a + h
+    if t_b <= t_a:
+        t_b = np.nextafter(t_a, math.inf)
+    fly(t_b, base, flight, eb, db)
+    g_b = dot(stop.phi, eb) - 1.0
+    dg_b = dot(stop.phi, db)
+    if not (math.isfinite(g_b) and math.isfinite(dg_b)):
+        return point, t_a, FLIGHT, st.NONFINITE
+    noise_b = gap_noise(stop.phi, eb)
+    if g_b <= 0.0 or (point.leaving and g_b <= noise_b):
+        margin = counters[rec.GRAZING_MARGIN]
+        if (tol.scan_dt <= 0.0 and dg_a > 0.0 and dg_b <= 0.0
+                and max(g_a, g_b) > -min(margin, tol.grazing_window)):
+            g_max, its = refine_gap_maximum(t_a, t_b, dg_a, dg_b, base, flight, stop.phi,
+                                            buf.scratch_eta, buf.scratch_deta)
+            counters[rec.GRAZING_MARGIN] = min(margin, -g_max)
+            counters[rec.GRAZE_ITERATIONS] += its
+        _copy(eb, db, buf.eta, buf.deta)
+        leaving = point.leaving
+        decisions = point.decisions
+        if g_b < -noise_b:
+            decisions = 0
+            leaving = False
+        return Point(t_b, g_b, dg_b, t_b - t_a, leaving, decisions), t_b, FLIGHT, st.OK
+    if point.leaving and not law.penalty:
+        # back into the stop within one certified step of leaving it
+        return point, t_a, DECISION, st.OK
+    if g_a >= 0.0:
+        # left the spring at rounding level above the stop and is back in at once
+        _copy(buf.eta, buf.deta, eb, db)
+        return point, t_a, EVENT, st.OK
+    t_star, ok, its = refine_gap_root(t_a, t_b, g_a, g_b, base, flight, stop.phi, tol.time_rtol,
+                                      tol.time_scale, eb, db)
+    counters[rec.ROOT_ITERATIONS] += its
+    if not ok:
+        return point, t_a, FLIGHT, st.ROOT_FAILED
+    return point, t_star, EVENT, st.OK
+
+
+@inline_kernel
+def samples_due(k, t, out):
+    """Whether a sample is due at or before t (the next one is k)."""
+    return k < out.sample_times.shape[0] and out.sample_times[k] <= t
+
+
+@kernel
+def write_flight_samples(k, t_limit, base, flight, out):
+    """Write every sample with time <= t_limit (flown from ``base``); return the next index."""
+    sample_times = out.sample_times
+    samples = out.samples
+    n = base.eta.shape[0]
+    while k < sample_times.shape[0] and sample_times[k] <= t_limit:
+        fly(sample_times[k], base, flight, samples[k, :n], samples[k, n:])
+        k += 1
+    return k
+
+
+@inline_kernel
+def _copy(eta, deta, eta_out, deta_out):
+    for j in range(eta.shape[0]):
+        eta_out[j] = eta[j]
+        deta_out[j] = deta[j]
