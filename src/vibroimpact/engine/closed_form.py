@@ -7,6 +7,7 @@ This is the one place that turns a Model into the driver's named constants
 
 from __future__ import annotations
 
+import weakref
 from functools import lru_cache
 
 import numpy as np
@@ -36,22 +37,51 @@ def gauss_legendre_table(n_max=GAUSS_LEGENDRE_MAX_NODES):
 
 
 def driver_constants(model: Model, scene: Scene, audit: bool):
-    """(flight, system, stop, law, tolerances, quadrature): the per-scene named tuples of
-    kernels/exact.py ``run_exact``."""
+    """(flight, system, stop, law, tolerances, quadrature): the named tuples of ``run_exact``,
+    built once per Model and solver settings (a Model is immutable and its arrays are only
+    read, so they are shared by every run of it)."""
     solver = scene.solver
+    settings = (solver.method, solver.dt, solver.penetration_tol, solver.time_rtol,
+                solver.chatter_velocity_tol, solver.grazing_window, bool(audit))
+    key = id(model)
+    entry = _CONSTANTS.get(key)
+    if entry is None or entry[0]() is not model:
+        entry = (weakref.ref(model, lambda _: _CONSTANTS.pop(key, None)), _model_constants(model),
+                 {})
+        _CONSTANTS[key] = entry
+    per_solver = entry[2]
+    if settings not in per_solver:
+        per_solver[settings] = _solver_constants(model, solver, audit)
+    return entry[1] + per_solver[settings]
+
+
+_CONSTANTS: dict = {}
+"""id(Model) -> (weak reference to it, its model constants, {solver settings: tolerances and
+quadrature}); an entry goes with its Model."""
+
+
+def _model_constants(model: Model):
+    """(flight, system, stop, law): what depends on the Model only."""
     sk = model.stick
     omega, decay = model.omega, model.decay
-    flight = flight_model(omega, decay, model.omega_d, model.modal_force,
-                          float(model.forcing_omega), bool(model.forced))
-    system = stick_model(sk.vectors, sk.matrices, sk.touching, sk.basis, sk.eta_star,
-                         float(sk.l0), float(sk.beta), float(model.forcing_omega),
-                         bool(model.forced))
-    stop = Stop(phi=model.phi_impact, unit_velocity=float(model.unit_velocity),
-                abs_b=np.abs(model.modal_force) if model.forced else np.zeros(omega.size),
-                step_rate=omega + 2.0 * decay, reset_step=0.5 / omega.min())
-    law = Law(code=int(model.law_code), restitution=float(model.restitution),
-              collocation=model.collocation, penalty=bool(model.law_code == PENALTY),
-              stiffness=float(model.stiffness))
+    forcing_omega, forced = float(model.forcing_omega), bool(model.forced)
+    return (
+        flight_model(omega, decay, model.omega_d, model.modal_force, forcing_omega, forced),
+        stick_model(sk.vectors, sk.matrices, sk.touching, sk.basis, sk.eta_star, float(sk.l0),
+                    float(sk.beta), forcing_omega, forced),
+        Stop(phi=model.phi_impact, unit_velocity=float(model.unit_velocity),
+             abs_b=np.abs(model.modal_force) if forced else np.zeros(omega.size),
+             step_rate=omega + 2.0 * decay, reset_step=0.5 / omega.min()),
+        Law(code=int(model.law_code), restitution=float(model.restitution),
+            collocation=model.collocation, penalty=bool(model.law_code == PENALTY),
+            stiffness=float(model.stiffness)),
+    )
+
+
+def _solver_constants(model: Model, solver, audit: bool):
+    """(tolerances, quadrature): what the solver settings add."""
+    sk = model.stick
+    omega, decay = model.omega, model.decay
     penetration_tol = float(solver.penetration_tol)
     tolerances = Tolerances(
         penetration=penetration_tol, time_rtol=float(solver.time_rtol),
@@ -63,8 +93,7 @@ def driver_constants(model: Model, scene: Scene, audit: bool):
     bandwidth = omega.max() + (model.forcing_omega if model.forced else 0.0)
     if decay.max() > 0.0:
         bandwidth = max(bandwidth, 2.0 * omega.max())
-    quadrature = Quadrature(nodes=gl_x, weights=gl_w, bandwidth=float(bandwidth))
-    return flight, system, stop, law, tolerances, quadrature
+    return tolerances, Quadrature(nodes=gl_x, weights=gl_w, bandwidth=float(bandwidth))
 
 
 def run_closed_form(model: Model, scene: Scene, t_end: float, *, eta=None, deta=None,

@@ -6,7 +6,7 @@ import math
 
 from ._jit import kernel
 from .exact_state import Audit, on_stop_state
-from .flight import fly
+from .flight import flight_state
 
 
 @kernel
@@ -68,7 +68,7 @@ def _segment_power(t_lo, t_hi, on_stop, base, t_stop, flight, system, quad, buf,
             if on_stop:
                 on_stop_state(t, base, flight, system, t_stop, buf.z_base, buf.z_scratch, ec, dc)
             else:
-                fly(t, base, flight, ec, dc)
+                flight_state(t - base.t, base.phase, base.eta, base.deta, flight, ec, dc)
             pw = 0.0
             pd = 0.0
             for j in range(dc.shape[0]):

@@ -22,7 +22,7 @@ import math
 
 from ._jit import inline_kernel, kernel
 from .decisions import GAP_NOISE, dot
-from .flight import fly, modal_acceleration
+from .flight import flight_state, modal_acceleration
 
 MAX_ROOT_ITERATIONS = 200
 MAX_GRAZE_ITERATIONS = 40
@@ -124,7 +124,7 @@ def refine_gap_root(lo, hi, g_lo, g_hi, base, flight, phi_i, time_rtol, time_sca
     """
     x = hi - g_hi * (hi - lo) / (g_hi - g_lo)
     for it in range(MAX_ROOT_ITERATIONS):
-        fly(x, base, flight, eta_out, deta_out)
+        flight_state(x - base.t, base.phase, base.eta, base.deta, flight, eta_out, deta_out)
         g = dot(phi_i, eta_out) - 1.0
         if abs(g) <= gap_noise(phi_i, eta_out):
             return x, True, it + 1     # at the rounding level of g itself
@@ -138,7 +138,7 @@ def refine_gap_root(lo, hi, g_lo, g_hi, base, flight, phi_i, time_rtol, time_sca
             return x, True, it + 1     # Newton's own step is below the tolerance
         xn = newton_bisect_step(x, g, dg, lo, hi)
         if hi - lo <= xtol:
-            fly(xn, base, flight, eta_out, deta_out)
+            flight_state(xn - base.t, base.phase, base.eta, base.deta, flight, eta_out, deta_out)
             return xn, True, it + 2
         x = xn
     return x, False, MAX_ROOT_ITERATIONS
@@ -153,7 +153,7 @@ def refine_gap_maximum(t_a, t_b, dg_a, dg_b, base, flight, phi_i, eta_work, deta
     x = lo - dg_a * (hi - lo) / (dg_b - dg_a)
     g = -math.inf
     for it in range(MAX_GRAZE_ITERATIONS):
-        fly(x, base, flight, eta_work, deta_work)
+        flight_state(x - base.t, base.phase, base.eta, base.deta, flight, eta_work, deta_work)
         g = dot(phi_i, eta_work) - 1.0
         dg = dot(phi_i, deta_work)
         if dg > 0.0:

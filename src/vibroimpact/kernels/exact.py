@@ -39,6 +39,7 @@ from . import records as rec
 from . import status as st
 from ._jit import kernel
 from .audit import audit_segment
+from .borrowed import borrowed
 from .decisions import decision_status, dot
 from .exact_state import (CONTACT, DECISION, EVENT, FLIGHT, HELD, RELEASE, Audit, Bounces,
                           Buffers, Contact, Held, Point, on_stop_state)
@@ -61,10 +62,17 @@ def run_exact(flight, system, stop, law, tol, quad, limits, out, eta, deta):
     replaces the certified flight and on-stop steps by fixed steps of that length with only a
     sign test at their ends (the ``scan`` method).
     """
+    owned = _buffers(eta, deta, system.d.shape[0])
+    buf = borrowed(owned)
+    flight = borrowed(flight)
+    system = borrowed(system)
+    stop = borrowed(stop)
+    law = borrowed(law)
+    quad = borrowed(quad)
+    out = borrowed(out)
     counters = out.counters
     for i in range(rec.N_COUNTERS):
         counters[i] = rec.COUNTER_DEFAULTS[i]
-    buf = _buffers(eta, deta, system.d.shape[0])
     t_start = limits.t_start
     t_end = limits.t_end
     base = FlightBase(t_start, forcing_phase(flight.forcing_omega, t_start), buf.base_eta,
@@ -162,9 +170,9 @@ def run_exact(flight, system, stop, law, tol, quad, limits, out, eta, deta):
     if law.penalty and on_stop:
         pen = dot(stop.phi, buf.eta) - 1.0
         stored = 0.5 * law.stiffness * pen * pen if pen > 0.0 else 0.0
-    for j in range(eta.shape[0]):
-        eta[j] = buf.eta[j]
-        deta[j] = buf.deta[j]
+    for j in range(eta.shape[0]):     # ``owned`` in use up to here: buf's arrays live as long
+        eta[j] = owned.eta[j]
+        deta[j] = owned.deta[j]
     counters[rec.T_REACHED] = t_a
     counters[rec.SAMPLES] = k
     counters[rec.STEPS] = steps

@@ -11,7 +11,7 @@ from collections import namedtuple
 
 
 from ._jit import inline_kernel, kernel
-from .flight import FlightBase, fly, forcing_phase
+from .flight import FlightBase, flight_state, forcing_phase
 from .stick import stick_coordinates, stick_force, stick_propagate, stick_state
 
 FLIGHT = 0        # a certified flight step from the accepted point
@@ -102,6 +102,6 @@ def enter_stop_phase(t, system, buf):
 def on_stop_state(t, base, flight, system, t_start, z_base, z_work, eta_out, deta_out):
     """Full state at t while held or in contact since t_start: free modes fly from the flight
     base, touching ones from z_base (z_work: scratch)."""
-    fly(t, base, flight, eta_out, deta_out)
+    flight_state(t - base.t, base.phase, base.eta, base.deta, flight, eta_out, deta_out)
     stick_propagate(t - t_start, t_start, z_base, system, z_work)
     stick_state(z_work, system, eta_out, deta_out)

@@ -30,7 +30,7 @@ conjugate: inv1/inv2 = 1/(lam - i Omega), dist1/dist2 = |lam - i Omega|, inv_wd 
 
 FlightBase = namedtuple("FlightBase", ["t", "phase", "eta", "deta"])
 """Where the current flight segment starts: time t0, forcing phase e^{i Omega t0} and the modal
-state (eta, eta') there.  Every state of the segment is propagated from it (``fly``), so no
+state (eta, eta') there.  Every state of the segment is propagated from it, so no
 error accumulates inside a segment."""
 
 PHI1_SERIES_RADIUS = 0.25  # |z| below which phi1 uses its Taylor series (13 terms: < 3e-18)
@@ -152,12 +152,6 @@ def flight_state(h, ph0, eta0, deta0, flight, eta_out, deta_out):
             scale = -0.5 * b[j] * inv_wd[j]
             eta_out[j] += scale * (ph0 * (j1 - j2)).real
             deta_out[j] += scale * (ph0 * (mu * j1 - mub * j2)).real
-
-
-@inline_kernel
-def fly(t, base, flight, eta_out, deta_out):
-    """Modal state at time t of the flight segment that starts at ``base``."""
-    flight_state(t - base.t, base.phase, base.eta, base.deta, flight, eta_out, deta_out)
 
 
 @inline_kernel

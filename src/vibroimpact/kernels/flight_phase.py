@@ -11,10 +11,10 @@ from ._jit import inline_kernel, kernel
 from .decisions import dot
 from .events import certified_step, gap_noise, refine_gap_maximum, refine_gap_root
 from .exact_state import DECISION, EVENT, FLIGHT, Point
-from .flight import fly
+from .flight import flight_state
 
 
-@kernel
+@inline_kernel
 def flight_step(flight, stop, law, tol, t_end, buf, counters, base, point):
     """One certified flight step from the accepted point (buf.eta, buf.deta); returns
     (point, t_event, phase, status).
@@ -42,7 +42,7 @@ def flight_step(flight, stop, law, tol, t_end, buf, counters, base, point):
     t_b = t_end if h >= t_end - t_a else t_a + h
     if t_b <= t_a:
         t_b = np.nextafter(t_a, math.inf)
-    fly(t_b, base, flight, eb, db)
+    flight_state(t_b - base.t, base.phase, base.eta, base.deta, flight, eb, db)
     g_b = dot(stop.phi, eb) - 1.0
     dg_b = dot(stop.phi, db)
     if not (math.isfinite(g_b) and math.isfinite(dg_b)):
@@ -91,7 +91,8 @@ def write_flight_samples(k, t_limit, base, flight, out):
     samples = out.samples
     n = base.eta.shape[0]
     while k < sample_times.shape[0] and sample_times[k] <= t_limit:
-        fly(sample_times[k], base, flight, samples[k, :n], samples[k, n:])
+        flight_state(sample_times[k] - base.t, base.phase, base.eta, base.deta, flight,
+                     samples[k, :n], samples[k, n:])
         k += 1
     return k
 

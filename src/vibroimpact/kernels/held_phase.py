@@ -9,14 +9,14 @@ import numpy as np
 
 from . import records as rec
 from . import status as st
-from ._jit import kernel
+from ._jit import inline_kernel, kernel
 from .events import MAX_GRAZE_ITERATIONS, MAX_ROOT_ITERATIONS, _quadratic_step, newton_bisect_step
 from .exact_state import CONTACT, EXIT, HELD, RELEASE, Contact, Held, Point, on_stop_state
 from .stick import (stick_force, stick_force_bound, stick_force_noise, stick_force_rates,
                     stick_propagate)
 
 
-@kernel
+@inline_kernel
 def held_step(system, tol, t_end, buf, counters, point, held):
     """One certified step of the held beam from the accepted point (point.t, buf.z); returns
     (point, held, t_event, lam there, phase, status).
@@ -39,7 +39,7 @@ def held_step(system, tol, t_end, buf, counters, point, held):
     return point, held, t_hit, lam_b, RELEASE, st.OK
 
 
-@kernel
+@inline_kernel
 def contact_step(system, tol, t_end, buf, counters, point, contact):
     """One certified step of a penalty contact from the accepted point (point.t, buf.z);
     returns (point, contact, t_event, g there, phase, status).
