@@ -5,17 +5,20 @@ independently of the closed-form propagation, so the energy balance checks it.""
 import math
 
 from ._jit import kernel
-from .exact_state import Audit, on_stop_state
+from .exact_state import CONTACT, EXIT, HELD, RELEASE, Audit, on_stop_state
 from .flight import flight_state
 
 
 @kernel
-def audit_segment(audit, t_hi, on_stop, base, t_stop, flight, system, quad, buf, steps_left):
-    """Add the segment [audit.done, t_hi] to the audit; returns the new ``Audit``.
+def audit_segment(audit, t_hi, phase, base, t_stop, flight, system, quad, buf, steps_left):
+    """Add the segment [audit.done, t_hi] that ends in ``phase`` to the audit; returns the new
+    ``Audit``.
 
-    ``on_stop``: held or in contact since t_stop (else flying from ``base``).  Its evaluations
-    count against the steps left; a segment over that budget ends the audit (NaN work and
-    dissipation) rather than the run."""
+    Ending in RELEASE or EXIT (or the run ending while HELD or in CONTACT), the segment is on
+    the stop since t_stop; else in flight from ``base``.  Its evaluations count against the
+    steps left; a segment over that budget ends the audit (NaN work and dissipation) rather
+    than the run."""
+    on_stop = phase == RELEASE or phase == EXIT or phase == HELD or phase == CONTACT
     pw, pd, evals = _segment_power(audit.done, t_hi, on_stop, base, t_stop, flight, system, quad,
                                    buf, steps_left - audit.evaluations)
     if evals < 0:

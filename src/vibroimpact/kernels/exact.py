@@ -84,10 +84,12 @@ def run_exact(flight, system, stop, law, tol, quad, limits, out, eta, deta):
     bounces = Bounces(-math.inf, -math.inf)
     audit = Audit(quad.nodes.shape[0] > 0 and (flight.forced or flight.decay.max() > 0.0),
                   t_start, 0, 0.0, 0.0)
-    k = write_flight_samples(0, t_start, base, flight, out)
+    # k and phase typed int64 from the start (a literal start value would have the
+    # functions they are passed to compiled twice, once for the literal)
+    k = write_flight_samples(np.int64(0), t_start, base, flight, out)
     steps = 0
     status = st.OK
-    phase = FLIGHT
+    phase = np.int64(FLIGHT)
     t_event = t_start          # where the last phase ended (event, release, exit)
     y_event = 0.0              # the on-stop phase's force or penetration there
     while True:
@@ -110,7 +112,7 @@ def run_exact(flight, system, stop, law, tol, quad, limits, out, eta, deta):
             if samples_due(k, t_event, out):
                 k = write_flight_samples(k, t_event, base, flight, out)
             if audit.on:
-                audit = audit_segment(audit, t_event, False, base, t_event, flight, system,
+                audit = audit_segment(audit, t_event, phase, base, t_event, flight, system,
                                       quad, buf, limits.max_steps - steps)
             if law.penalty:
                 base, point, contact = enter_contact(flight, stop, system, buf, out, point,
@@ -125,7 +127,7 @@ def run_exact(flight, system, stop, law, tol, quad, limits, out, eta, deta):
             if status != st.OK:
                 break
             if audit.on:
-                audit = audit_segment(audit, point.t, False, base, point.t, flight, system,
+                audit = audit_segment(audit, point.t, phase, base, point.t, flight, system,
                                       quad, buf, limits.max_steps - steps)
             base, point, held, phase = decide_contact(flight, stop, law, system, buf, out,
                                                       point, bounces, held, decisions)
@@ -136,7 +138,7 @@ def run_exact(flight, system, stop, law, tol, quad, limits, out, eta, deta):
                 k = write_stop_samples(k, t_event, base, flight, system, held.start, buf, out)
         elif phase == RELEASE:
             if audit.on:
-                audit = audit_segment(audit, t_event, True, base, held.start, flight, system,
+                audit = audit_segment(audit, t_event, phase, base, held.start, flight, system,
                                       quad, buf, limits.max_steps - steps)
             base, point, phase = release(flight, stop, system, t_end, buf, out, base, point,
                                          held, t_event, y_event)
@@ -148,7 +150,7 @@ def run_exact(flight, system, stop, law, tol, quad, limits, out, eta, deta):
                                        out)
         else:                  # EXIT
             if audit.on:
-                audit = audit_segment(audit, t_event, True, base, contact.start, flight, system,
+                audit = audit_segment(audit, t_event, phase, base, contact.start, flight, system,
                                       quad, buf, limits.max_steps - steps)
             base, point, phase, status = leave_contact(flight, stop, law, system, limits, buf,
                                                        out, base, point, contact, t_event,
@@ -164,7 +166,7 @@ def run_exact(flight, system, stop, law, tol, quad, limits, out, eta, deta):
         on_stop_state(t_a, base, flight, system, t_stop, buf.z_base, buf.z_trial, buf.eta,
                       buf.deta)
     if audit.on and t_a > audit.done:
-        audit = audit_segment(audit, t_a, on_stop, base, t_stop, flight, system, quad, buf,
+        audit = audit_segment(audit, t_a, phase, base, t_stop, flight, system, quad, buf,
                               limits.max_steps - steps)
     stored = 0.0
     if law.penalty and on_stop:
