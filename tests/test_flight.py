@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from vibroimpact.kernels.flight import flight_state_py
+from flight_call import flight_state_py
 
 W1 = math.pi**2
 B = 72.0 * math.sqrt(2.0)          # phi_1(0.5) * F for the paper's forcing

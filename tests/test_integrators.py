@@ -12,7 +12,7 @@ from vibroimpact.engine import prepare, run
 from vibroimpact.engine import INITIAL_IMPACT_CAPACITY
 from vibroimpact.engine.integrators import run_integrator
 from vibroimpact.kernels import status as st
-from vibroimpact.kernels.flight import flight_state_py
+from flight_call import flight_state_py
 from vibroimpact.scene import scene_from_dict, with_value
 
 W1 = math.pi**2

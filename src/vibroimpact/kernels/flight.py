@@ -171,19 +171,3 @@ def modal_energy(eta, deta, omega):
     for j in range(omega.shape[0]):
         e += deta[j] * deta[j] + omega[j] * omega[j] * eta[j] * eta[j]
     return 0.5 * e
-
-
-def flight_state_py(h, t0, eta0, deta0, omega, zeta, b, forcing_omega):
-    """Convenience wrapper for tests: returns (eta, deta) as new arrays."""
-    omega = np.ascontiguousarray(omega, dtype=np.float64)
-    decay = zeta * omega
-    omega_d = omega * math.sqrt(1.0 - zeta * zeta)
-    eta = np.empty_like(omega)
-    deta = np.empty_like(omega)
-    b = np.ascontiguousarray(b, dtype=np.float64)
-    forced = bool(forcing_omega > 0.0 and np.any(b != 0.0))
-    flight = flight_model(omega, decay, omega_d, b, float(forcing_omega), forced)
-    flight_state(float(h), forcing_phase(float(forcing_omega), float(t0)),
-                 np.ascontiguousarray(eta0, dtype=np.float64),
-                 np.ascontiguousarray(deta0, dtype=np.float64), flight, eta, deta)
-    return eta, deta
