@@ -5,8 +5,9 @@ independently of the closed-form propagation, so the energy balance checks it.""
 import math
 
 from ._jit import kernel
-from .exact_state import CONTACT, EXIT, HELD, RELEASE, Audit, on_stop_state
+from .exact_state import CONTACT, EXIT, HELD, RELEASE, Audit
 from .flight import flight_state
+from .stick import stick_propagate, stick_state
 
 
 @kernel
@@ -52,9 +53,11 @@ def _segment_power(t_lo, t_hi, on_stop, base, t_stop, flight, system, quad, buf,
     forced = flight.forced
     gl_x = quad.nodes
     gl_w = quad.weights
-    bandwidth = quad.bandwidth
+    bandwidth = flight.bandwidth
     ec = buf.scratch_eta
     dc = buf.scratch_deta
+    z_base = buf.z_base
+    zs = buf.z_scratch
     work = 0.0
     damped = 0.0
     if t_hi <= t_lo:
@@ -68,10 +71,11 @@ def _segment_power(t_lo, t_hi, on_stop, base, t_stop, flight, system, quad, buf,
         for q in range(nodes):
             t = t_lo + width * (p + gl_x[nodes - 1, q])
             w = width * gl_w[nodes - 1, q]
+            # the state at t (exact_state.on_stop_state, spelled out: no call in this loop)
+            flight_state(t - base.t, base.phase, base.eta, base.deta, flight, ec, dc)
             if on_stop:
-                on_stop_state(t, base, flight, system, t_stop, buf.z_base, buf.z_scratch, ec, dc)
-            else:
-                flight_state(t - base.t, base.phase, base.eta, base.deta, flight, ec, dc)
+                stick_propagate(t - t_stop, t_stop, z_base, system, zs)
+                stick_state(zs, system, ec, dc)
             pw = 0.0
             pd = 0.0
             for j in range(dc.shape[0]):

@@ -47,7 +47,7 @@ def gap_curvature(t, eta, deta, flight, phi_i):
 
 
 @inline_kernel
-def _quadratic_step(g0, g1, m2, allowance, horizon):
+def quadratic_step(g0, g1, m2, allowance, horizon):
     """Largest s <= horizon with g0 + g1 s + m2 s^2/2 <= allowance (needs g0 < allowance)."""
     rhs = allowance - g0
     if rhs <= 0.0:
@@ -95,11 +95,11 @@ def certified_step(g, dg, eta, deta, phi_i, omega, abs_b, wfac, allowance, horiz
             g1_mix -= vel
         else:
             m2_mix += mj
-    s = _quadratic_step(g, dg, m2_all, allowance, horizon)
+    s = quadratic_step(g, dg, m2_all, allowance, horizon)
     if g0_mix < -graze_window:
-        s = max(s, _quadratic_step(g0_mix, g1_mix, m2_mix, -graze_window, horizon))
+        s = max(s, quadratic_step(g0_mix, g1_mix, m2_mix, -graze_window, horizon))
     if s <= 0.0:
-        s = _quadratic_step(g, dg, m2_all, 2.0 * allowance, horizon)
+        s = quadratic_step(g, dg, m2_all, 2.0 * allowance, horizon)
     return s
 
 

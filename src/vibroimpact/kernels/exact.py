@@ -37,20 +37,21 @@ import numpy as np
 
 from . import records as rec
 from . import status as st
-from ._jit import kernel
+from ._jit import inline_kernel, kernel
 from .audit import audit_segment
 from .borrowed import borrowed
 from .decisions import decision_status, dot
 from .exact_state import (CONTACT, DECISION, EVENT, FLIGHT, HELD, RELEASE, Audit, Bounces,
                           Buffers, Contact, Held, Point, on_stop_state)
-from .flight import FlightBase, forcing_phase
+from .flight import FlightBase, flight_model, forcing_phase
 from .flight_phase import flight_step, samples_due, write_flight_samples
 from .held_phase import contact_step, held_step, write_stop_samples
+from .stick import stick_model
 from .stop_events import decide_contact, enter_contact, impact, leave_contact, release
 
 
 @kernel
-def run_exact(flight, system, stop, law, tol, quad, limits, out, eta, deta):
+def run_exact(modes, packed, stop, law, tol, quad, limits, out, eta, deta):
     """Simulate from (eta, deta) at limits.t_start up to limits.t_end or a stopping status.
 
     On return ``eta``/``deta`` hold the state at the time reached (``counters[T_REACHED]``),
@@ -62,10 +63,8 @@ def run_exact(flight, system, stop, law, tol, quad, limits, out, eta, deta):
     replaces the certified flight and on-stop steps by fixed steps of that length with only a
     sign test at their ends (the ``scan`` method).
     """
-    owned = _buffers(eta, deta, system.d.shape[0])
-    buf = borrowed(owned)
-    flight = borrowed(flight)
-    system = borrowed(system)
+    owned = _setup(modes, packed, eta, deta)
+    flight, system, buf = borrowed(owned)
     stop = borrowed(stop)
     law = borrowed(law)
     quad = borrowed(quad)
@@ -78,7 +77,7 @@ def run_exact(flight, system, stop, law, tol, quad, limits, out, eta, deta):
     base = FlightBase(t_start, forcing_phase(flight.forcing_omega, t_start), buf.base_eta,
                       buf.base_deta)
     point = Point(t_start, dot(stop.phi, buf.eta) - 1.0, dot(stop.phi, buf.deta),
-                  stop.reset_step, False, 0)
+                  flight.reset_step, False, 0)
     held = Held(t_start, 0.0, 0.0, 0.0, t_start)
     contact = Contact(t_start, 0.0, 0.0, 0.0, 0.0, 0.0)
     bounces = Bounces(-math.inf, -math.inf)
@@ -132,8 +131,8 @@ def run_exact(flight, system, stop, law, tol, quad, limits, out, eta, deta):
             base, point, held, phase = decide_contact(flight, stop, law, system, buf, out,
                                                       point, bounces, held, decisions)
         elif phase == HELD:
-            point, held, t_event, y_event, phase, status = held_step(system, tol, t_end, buf,
-                                                                     counters, point, held)
+            point, held, t_event, y_event, phase, status = held_step(
+                system, tol, flight.time_scale, t_end, buf, counters, point, held)
             if status == st.OK and samples_due(k, t_event, out):
                 k = write_stop_samples(k, t_event, base, flight, system, held.start, buf, out)
         elif phase == RELEASE:
@@ -144,7 +143,7 @@ def run_exact(flight, system, stop, law, tol, quad, limits, out, eta, deta):
                                          held, t_event, y_event)
         elif phase == CONTACT:
             point, contact, t_event, y_event, phase, status = contact_step(
-                system, tol, t_end, buf, counters, point, contact)
+                system, tol, flight.time_scale, t_end, buf, counters, point, contact)
             if status == st.OK and samples_due(k, t_event, out):
                 k = write_stop_samples(k, t_event, base, flight, system, contact.start, buf,
                                        out)
@@ -172,9 +171,10 @@ def run_exact(flight, system, stop, law, tol, quad, limits, out, eta, deta):
     if law.penalty and on_stop:
         pen = dot(stop.phi, buf.eta) - 1.0
         stored = 0.5 * law.stiffness * pen * pen if pen > 0.0 else 0.0
-    for j in range(eta.shape[0]):     # ``owned`` in use up to here: buf's arrays live as long
-        eta[j] = owned.eta[j]
-        deta[j] = owned.deta[j]
+    final = owned[2]        # ``owned`` in use up to here: the borrowed views live as long
+    for j in range(eta.shape[0]):
+        eta[j] = final.eta[j]
+        deta[j] = final.deta[j]
     counters[rec.T_REACHED] = t_a
     counters[rec.SAMPLES] = k
     counters[rec.STEPS] = steps
@@ -184,11 +184,15 @@ def run_exact(flight, system, stop, law, tol, quad, limits, out, eta, deta):
     return status
 
 
-@kernel
-def _buffers(eta, deta, z_size):
-    """Fresh ``Buffers`` for a call starting from (eta, deta)."""
+@inline_kernel
+def _setup(modes, packed, eta, deta):
+    """(Flight, StopSystem, Buffers) of a call starting from (eta, deta)."""
+    flight = flight_model(modes)
+    system = stick_model(packed, modes.forcing_omega, modes.forced)
     n = eta.shape[0]
-    return Buffers(eta.copy(), deta.copy(), eta.copy(), deta.copy(), np.empty(n), np.empty(n),
-                   np.empty(n), np.empty(n), np.empty(n),
-                   np.zeros(z_size, dtype=np.complex128), np.zeros(z_size, dtype=np.complex128),
-                   np.zeros(z_size, dtype=np.complex128), np.zeros(z_size, dtype=np.complex128))
+    m = system.d.shape[0]
+    buf = Buffers(eta.copy(), deta.copy(), eta.copy(), deta.copy(), np.empty(n), np.empty(n),
+                  np.empty(n), np.empty(n), np.empty(n), np.zeros(m, dtype=np.complex128),
+                  np.zeros(m, dtype=np.complex128), np.zeros(m, dtype=np.complex128),
+                  np.zeros(m, dtype=np.complex128))
+    return flight, system, buf

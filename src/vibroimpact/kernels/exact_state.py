@@ -1,14 +1,14 @@
 """The named constants and state of the ``exact`` driver's phase machine (see exact.py).
 
-Constants are built once per call in Python (engine/closed_form.py) and read by name:
-``Flight`` (flight.py), ``StopSystem`` (stick.py) and the tuples below.  Per-run state is a set
-of small named tuples that phase functions take and return (never modify: numba tuples are
-immutable); the arrays they point to (``Buffers``) are written in place, and the run's
-counters go straight into ``Output.counters`` through the ``records`` indices.
+Constants are built in Python (engine/closed_form.py) and read by name: ``Modes`` (flight.py),
+``PackedSystem`` (stick.py) and the tuples below; from the first two ``run_exact`` derives
+``Flight`` and ``StopSystem`` once per call.  Per-run
+state is a set of small named tuples that phase functions take and return (never modify:
+numba tuples are immutable); the arrays they point to (``Buffers``) are written in place, and
+the phases add their tallies to ``Output.counters`` through the ``records`` indices.
 """
 
 from collections import namedtuple
-
 
 from ._jit import inline_kernel, kernel
 from .flight import FlightBase, flight_state, forcing_phase
@@ -21,28 +21,23 @@ HELD = 3          # a certified step of the held beam
 RELEASE = 4       # the contact force fell to zero at t_event: the held phase ends
 CONTACT = 5       # a certified step of a penalty contact
 EXIT = 6          # the penetration fell to zero at t_event: the contact ends
-PHASE_NAMES = ("flight", "event", "decision", "held", "release", "contact", "exit")
 
-Stop = namedtuple("Stop", ["phi", "unit_velocity", "abs_b", "step_rate", "reset_step"])
-"""The stop at x_i: mode shapes phi_j(x_i), U = sum phi_j(x_i)^2; for the certified flight
-bound |b_j| (0 unforced) and omega_j + 2 a_j; ``reset_step`` 0.5 / min omega, the horizon after
-a phase change (a step found near a root is no guide to the next flight)."""
+Stop = namedtuple("Stop", ["phi", "unit_velocity"])
+"""The stop at x_i: the mode shapes phi_j(x_i) there and U = sum phi_j(x_i)^2 (over all the
+scene's modes)."""
 
 Law = namedtuple("Law", ["code", "restitution", "collocation", "penalty", "stiffness"])
 """The contact law: code (impact.LAW_CODES), R, the collocation velocity map ((0, 0) for the
 impulse law), whether it is the penalty law (a contact phase instead of a map) and its K."""
 
-Tolerances = namedtuple("Tolerances", ["penetration", "time_rtol", "time_scale",
-                                       "chatter_velocity", "grazing_window", "scan_dt",
-                                       "force_allowance"])
-"""The solver's tolerances: penetration_tol, time_rtol (event times to time_rtol (|t| +
-time_scale), time_scale = 1 / max omega), chatter_velocity_tol, grazing_window, scan_dt (> 0:
-fixed steps with a sign test, the ``scan`` method) and force_allowance, the dip of the
-contact force a held step may hide (penetration_tol (|l0| + |beta| + 1))."""
+Tolerances = namedtuple("Tolerances", ["penetration", "time_rtol", "chatter_velocity",
+                                       "grazing_window", "scan_dt"])
+"""The solver's penetration_tol, time_rtol, chatter_velocity_tol and grazing_window; scan_dt
+> 0: fixed steps of that length with a sign test at their ends (the ``scan`` method)."""
 
-Quadrature = namedtuple("Quadrature", ["nodes", "weights", "bandwidth"])
-"""The energy audit's Gauss-Legendre table (row n-1: n nodes and weights on [0, 1]; (0, 0):
-no audit) and the bandwidth of the power integrand."""
+Quadrature = namedtuple("Quadrature", ["nodes", "weights"])
+"""The energy audit's Gauss-Legendre table: row n-1 holds n nodes and weights on [0, 1];
+(0, 0) tables: no audit."""
 
 Limits = namedtuple("Limits", ["t_start", "t_end", "t_record", "max_impacts", "max_steps"])
 """One driver call: from t_start to t_end, recording impacts at t >= t_record, stopping after

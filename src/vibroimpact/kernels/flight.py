@@ -21,12 +21,20 @@ import numpy as np
 
 from ._jit import inline_kernel, kernel
 
-Flight = namedtuple("Flight", ["omega", "decay", "omega_d", "b", "forcing_omega", "forced",
-                               "inv1", "inv2", "dist1", "dist2", "inv_wd"])
-"""Per-scene constants of the flight (``flight_model``): the modal frequencies omega, decay
-rates a = zeta omega, damped frequencies omega_d, modal forces b, the forcing frequency Omega
-and whether the beam is forced, plus the Duhamel constants of mu = -a + i omega_d and its
-conjugate: inv1/inv2 = 1/(lam - i Omega), dist1/dist2 = |lam - i Omega|, inv_wd = 1/omega_d."""
+Modes = namedtuple("Modes", ["omega", "decay", "omega_d", "b", "forcing_omega", "forced"])
+"""The simulated modes as the kernels take them (engine/closed_form.py builds it): natural
+frequencies omega, decay rates a = zeta omega, damped frequencies omega_d, modal forces b, the
+forcing frequency Omega and whether the beam is forced."""
+
+Flight = namedtuple("Flight", list(Modes._fields) + [
+    "inv1", "inv2", "dist1", "dist2", "inv_wd", "abs_b", "step_rate", "time_scale",
+    "reset_step", "bandwidth"])
+"""``Modes`` plus what the kernels derive from it once per run (``flight_model``): the Duhamel
+constants of mu = -a + i omega_d and its conjugate, inv1/inv2 = 1/(lam - i Omega),
+dist1/dist2 = |lam - i Omega|, inv_wd = 1/omega_d; for the certified step bound |b_j| (0
+unforced) and omega_j + 2 a_j; the time scale 1 / max omega (of event-time tolerances), the
+horizon 0.5 / min omega after a phase change (a step found near a root is no guide to the
+next one) and the bandwidth of the modal velocities (highest frequency in them)."""
 
 FlightBase = namedtuple("FlightBase", ["t", "phase", "eta", "deta"])
 """Where the current flight segment starts: time t0, forcing phase e^{i Omega t0} and the modal
@@ -57,7 +65,7 @@ def _phi1_series(z):
 
 
 @inline_kernel
-def _duhamel_j(lam, e_lam_h, e_iwh, i_omega, inv_d, dist, h):
+def duhamel_j(lam, e_lam_h, e_iwh, i_omega, inv_d, dist, h):
     """J(lam, h) = (e^{lam h} - e^{i Omega h}) inv_d, inv_d = 1/(lam - i Omega), dist = |lam - i Omega|.
 
     Uses h e^{i Omega h} phi1((lam - i Omega) h) when that argument is small, so it stays
@@ -69,12 +77,14 @@ def _duhamel_j(lam, e_lam_h, e_iwh, i_omega, inv_d, dist, h):
 
 
 @kernel
-def flight_model(omega, decay, omega_d, b, forcing_omega, forced):
-    """The ``Flight`` constants of a scene (built once per run, in Python).
-
-    Adds, for lam = mu and conj(mu), mu = -a + i omega_d, the Duhamel constants
-    1/(lam - i Omega) and |lam - i Omega| (inverse 0 where lam = i Omega exactly).
-    """
+def flight_model(modes):
+    """The ``Flight`` of ``modes`` (inverse 0 where lam = i Omega exactly)."""
+    omega = modes.omega
+    decay = modes.decay
+    omega_d = modes.omega_d
+    b = modes.b
+    forcing_omega = modes.forcing_omega
+    forced = modes.forced
     n = decay.shape[0]
     inv1 = np.zeros(n, dtype=np.complex128)
     inv2 = np.zeros(n, dtype=np.complex128)
@@ -90,8 +100,13 @@ def flight_model(omega, decay, omega_d, b, forcing_omega, forced):
         if d2 != 0.0:
             inv2[j] = 1.0 / d2
     inv_wd = 1.0 / omega_d
+    abs_b = np.abs(b) if forced else np.zeros(omega.shape[0])
+    bandwidth = omega.max() + (forcing_omega if forced else 0.0)
+    if decay.max() > 0.0:
+        bandwidth = max(bandwidth, 2.0 * omega.max())
     return Flight(omega, decay, omega_d, b, forcing_omega, forced, inv1, inv2, dist1, dist2,
-                  inv_wd)
+                  inv_wd, abs_b, omega + 2.0 * decay, 1.0 / omega.max(), 0.5 / omega.min(),
+                  bandwidth)
 
 
 @inline_kernel
@@ -146,8 +161,8 @@ def flight_state(h, ph0, eta0, deta0, flight, eta_out, deta_out):
         if forced and b[j] != 0.0:
             mu = complex(-a, wd)
             mub = complex(-a, -wd)
-            j1 = _duhamel_j(mu, complex(e * c, e * s), e_iwh, i_omega, inv1[j], dist1[j], h)
-            j2 = _duhamel_j(mub, complex(e * c, -e * s), e_iwh, i_omega, inv2[j], dist2[j], h)
+            j1 = duhamel_j(mu, complex(e * c, e * s), e_iwh, i_omega, inv1[j], dist1[j], h)
+            j2 = duhamel_j(mub, complex(e * c, -e * s), e_iwh, i_omega, inv2[j], dist2[j], h)
             # b Im(ph0 X / (2 i omega_d)) = -b Re(ph0 X) / (2 omega_d)
             scale = -0.5 * b[j] * inv_wd[j]
             eta_out[j] += scale * (ph0 * (j1 - j2)).real
@@ -182,7 +197,7 @@ def flight_state_py(h, t0, eta0, deta0, omega, zeta, b, forcing_omega):
     deta = np.empty_like(omega)
     b = np.ascontiguousarray(b, dtype=np.float64)
     forced = bool(forcing_omega > 0.0 and np.any(b != 0.0))
-    flight = flight_model(omega, decay, omega_d, b, float(forcing_omega), forced)
+    flight = flight_model(Modes(omega, decay, omega_d, b, float(forcing_omega), forced))
     flight_state(float(h), forcing_phase(float(forcing_omega), float(t0)),
                  np.ascontiguousarray(eta0, dtype=np.float64),
                  np.ascontiguousarray(deta0, dtype=np.float64), flight, eta, deta)

@@ -10,14 +10,14 @@ import numpy as np
 from . import records as rec
 from . import status as st
 from ._jit import inline_kernel, kernel
-from .events import MAX_GRAZE_ITERATIONS, MAX_ROOT_ITERATIONS, _quadratic_step, newton_bisect_step
+from .events import MAX_GRAZE_ITERATIONS, MAX_ROOT_ITERATIONS, newton_bisect_step, quadratic_step
 from .exact_state import CONTACT, EXIT, HELD, RELEASE, Contact, Held, Point, on_stop_state
 from .stick import (stick_force, stick_force_bound, stick_force_noise, stick_force_rates,
                     stick_propagate)
 
 
 @inline_kernel
-def held_step(system, tol, t_end, buf, counters, point, held):
+def held_step(system, tol, time_scale, t_end, buf, counters, point, held):
     """One certified step of the held beam from the accepted point (point.t, buf.z); returns
     (point, held, t_event, lam there, phase, status).
 
@@ -29,8 +29,9 @@ def held_step(system, tol, t_end, buf, counters, point, held):
     lam_b, dlam_b, status = _propagate(t_b, held.start, system, buf)
     if status != st.OK:
         return point, held, t_a, lam_b, HELD, status
-    t_hit, lam_b, dlam_b = _zero_crossing(t_a, held.force, held.rate, t_b, lam_b, dlam_b,
-                                          held.start, system, tol, buf, counters)
+    t_hit, lam_b, dlam_b, its = _zero_crossing(t_a, held.force, held.rate, t_b, lam_b, dlam_b,
+                                               held.start, system, tol, time_scale, buf)
+    counters[rec.ROOT_ITERATIONS] += its
     if lam_b >= 0.0 and t_hit == t_b and not (t_b >= t_end):
         _accept(buf)
         return (Point(t_b, point.gap, point.rate, t_b - t_a, point.leaving, point.decisions),
@@ -40,7 +41,7 @@ def held_step(system, tol, t_end, buf, counters, point, held):
 
 
 @inline_kernel
-def contact_step(system, tol, t_end, buf, counters, point, contact):
+def contact_step(system, tol, time_scale, t_end, buf, counters, point, contact):
     """One certified step of a penalty contact from the accepted point (point.t, buf.z);
     returns (point, contact, t_event, g there, phase, status).
 
@@ -66,8 +67,9 @@ def contact_step(system, tol, t_end, buf, counters, point, contact):
         deepest = max(deepest, g_m)
         lo = t_m
         g_lo = g_m
-    t_hit, g_b, dg_b = _zero_crossing(lo, g_lo, dg_a, t_b, g_b, dg_b, contact.start, system, tol,
-                                      buf, counters)
+    t_hit, g_b, dg_b, its = _zero_crossing(lo, g_lo, dg_a, t_b, g_b, dg_b, contact.start, system,
+                                           tol, time_scale, buf)
+    counters[rec.ROOT_ITERATIONS] += its
     deepest = max(deepest, g_b)
     if g_b >= 0.0 and t_hit == t_b and not (t_b >= t_end):
         _accept(buf)
@@ -121,14 +123,15 @@ def refine_contact_maximum(lo, hi, dg_lo, dg_hi, t_s, system, z0, zt):
 @kernel
 def _step_end(t_a, lam_a, dlam_a, h_prev, t_end, system, tol, z):
     """End of a certified step over which lam (the phase's output, lam_a and lam_a' at t_a,
-    system state z) provably dips no deeper than the force allowance below zero."""
+    system state z) provably dips no deeper than penetration_tol (|l0| + |beta| + 1) below
+    zero."""
     horizon = min(2.0 * h_prev, t_end - t_a)
     if tol.scan_dt > 0.0:
         h = tol.scan_dt
     else:
-        lam_allow = tol.force_allowance
+        lam_allow = tol.penetration * (abs(system.l0) + abs(system.beta) + 1.0)
         bound = stick_force_bound(z, system, horizon)
-        h = _quadratic_step(-lam_a, -dlam_a, bound, lam_allow, horizon)
+        h = quadratic_step(-lam_a, -dlam_a, bound, lam_allow, horizon)
         if lam_a > 0.0 and dlam_a < 0.0:
             # Step just past the tangent's root to bracket the release at once.  Past the
             # certified h, lam'' <= bound allows a hidden dip below zero of at most
@@ -155,27 +158,29 @@ def _propagate(t_b, t_s, system, buf):
 
 
 @kernel
-def _zero_crossing(lo, lam_lo, dlam_a, t_b, lam_b, dlam_b, t_s, system, tol, buf, counters):
+def _zero_crossing(lo, lam_lo, dlam_a, t_b, lam_b, dlam_b, t_s, system, tol, time_scale, buf):
     """Where lam falls to zero in [lo, t_b] (lam_lo = lam(lo), lam_b = lam(t_b)); returns
-    (time, lam, lam' there) with buf.z_trial there, t_b itself if lam_b >= 0.
+    (time, lam, lam' there, iterations) with buf.z_trial there, t_b itself if lam_b >= 0.
 
     A contact shallower than rounding (lam_lo <= 0 too) ends at lo, its deepest point; else a
-    safeguarded Newton on lam, stopped at the rounding level of lam or at time_rtol."""
+    safeguarded Newton on lam, stopped at the rounding level of lam or at time_rtol
+    (|t| + time_scale)."""
     z0 = buf.z_base
     zb = buf.z_trial
     if lam_b < 0.0 and lam_lo <= 0.0:
         stick_propagate(lo - t_s, t_s, z0, system, zb)
         lam_b, dlam_b = stick_force(lo, zb, system)
-        return lo, lam_b, dlam_b
+        return lo, lam_b, dlam_b, 0
     if not lam_b < 0.0:
-        return t_b, lam_b, dlam_b
+        return t_b, lam_b, dlam_b, 0
     hi = t_b
     x = lo + lam_lo * (hi - lo) / (lam_lo - lam_b)
     lam = lam_lo
     dlam = dlam_a
     noise = stick_force_noise(zb, system)
+    its = 0
     for it in range(MAX_ROOT_ITERATIONS):
-        counters[rec.ROOT_ITERATIONS] += 1
+        its += 1
         stick_propagate(x - t_s, t_s, z0, system, zb)
         lam, dlam = stick_force(x, zb, system)
         if abs(lam) <= noise:
@@ -184,14 +189,14 @@ def _zero_crossing(lo, lam_lo, dlam_a, t_b, lam_b, dlam_b, t_s, system, tol, buf
             lo = x
         else:
             hi = x
-        xtol = tol.time_rtol * (abs(x) + tol.time_scale)
+        xtol = tol.time_rtol * (abs(x) + time_scale)
         if abs(lam) <= xtol * abs(dlam):
             break              # Newton's own step is below the tolerance
         xn = newton_bisect_step(x, lam, dlam, lo, hi)
         if lam == 0.0 or abs(xn - x) <= xtol or hi - lo <= xtol:
             break
         x = xn
-    return x, lam, dlam
+    return x, lam, dlam, its
 
 
 @kernel

@@ -2,13 +2,13 @@
 
 With the touching modes (phi_j(x_i) != 0) written as eta = eta* + Q xi (Q an orthonormal basis
 of phi(x_i)'s complement, eta* = phi/U), the held beam is the linear system
-s' = A s + f0 + f1 sin(Omega t), s = (xi, xi').  ``sticking.stick_system`` diagonalises it
+s' = A s + f0 + f1 sin(Omega t), s = (xi, xi').  ``engine.held.stick_system`` diagonalises it
 once per scene, A = V diag(d) V^-1, so that z = V^-1 s obeys z' = d z + g0 + g1 sin(Omega t):
 each z_k is propagated exactly with the same phi1-stable Duhamel terms as the flight, and
 the contact force lam(t) = l0 + Re(c . z) + beta sin(Omega t) (lam > 0 pushes the beam off
 the stop) is released where it falls to zero, located with a certified bound as impacts are.
 
-Packed float64 inputs (built in Python, sticking.pack_modes): ``vectors`` rows = d.re, d.im,
+Packed float64 inputs (built in Python, engine.held.pack_modes): ``vectors`` rows = d.re, d.im,
 g0.re, g0.im, g1.re, g1.im, c.re, c.im (each of length r); ``matrices`` = V.re, V.im,
 Vinv^T.re, Vinv^T.im (each 2m x r).  Only r representative modes are kept: of each complex
 conjugate pair only one, with its V column and c doubled (the state is real, so the
@@ -25,12 +25,18 @@ from collections import namedtuple
 import numpy as np
 
 from ._jit import kernel
-from .flight import _duhamel_j
+from .flight import duhamel_j
+
+PackedSystem = namedtuple("PackedSystem", ["vectors", "matrices", "touching", "basis",
+                                           "eta_star", "l0", "beta"])
+"""The held beam or the penalty contact as the kernels take it (engine/closed_form.py, from
+engine.held.StickSystem): the packed float64 arrays above, the touching modes (1.0 where
+phi_j(x_i) != 0), Q, eta* and the output's l0 and beta."""
 
 StopSystem = namedtuple("StopSystem", ["d", "g0", "g1", "c", "v", "vinv", "duhamel", "touching",
                                        "basis", "eta_star", "l0", "beta", "forcing_omega",
                                        "forced"])
-"""Per-scene constants of the beam on the stop (``stick_model``): the diagonal system
+"""The beam on the stop as the kernels use it (``stick_model``): the diagonal system
 z' = d z + g0 + g1 sin(Omega t) and its output lam = l0 + Re(c . z) + beta sin(Omega t);
 V and V^-1 (rows: 2m held coordinates s; columns: the r modes z); ``duhamel`` rows 2q, 2q+1 =
 1/(d - i w) and |d - i w| for w = 0, Omega, -Omega; ``touching`` (1.0 where phi_j(x_i) != 0),
@@ -38,8 +44,10 @@ V and V^-1 (rows: 2m held coordinates s; columns: the r modes z); ``duhamel`` ro
 
 
 @kernel
-def stick_model(vectors, matrices, touching, basis, eta_star, l0, beta, forcing_omega, forced):
-    """The ``StopSystem`` of the packed inputs (complex arrays plus their Duhamel constants)."""
+def stick_model(packed, forcing_omega, forced):
+    """The ``StopSystem`` of a ``PackedSystem`` (complex arrays plus their Duhamel constants)."""
+    vectors = packed.vectors
+    matrices = packed.matrices
     d = vectors[0] + 1j * vectors[1]
     g0 = vectors[2] + 1j * vectors[3]
     g1 = vectors[4] + 1j * vectors[5]
@@ -54,8 +62,8 @@ def stick_model(vectors, matrices, touching, basis, eta_star, l0, beta, forcing_
             consts[2 * r + 1, k] = abs(diff)
             if diff != 0.0:
                 consts[2 * r, k] = 1.0 / diff
-    return StopSystem(d, g0, g1, c, v, vinv, consts, touching, basis, eta_star, l0, beta,
-                      forcing_omega, forced)
+    return StopSystem(d, g0, g1, c, v, vinv, consts, packed.touching, packed.basis,
+                      packed.eta_star, packed.l0, packed.beta, forcing_omega, forced)
 
 
 @kernel
@@ -96,11 +104,11 @@ def stick_propagate(h, t0, z0, system, z_out):
         e_d = np.exp(d[k] * h)
         zk = e_d * z0[k]
         if g0[k] != 0.0:           # the contact phase is written about its equilibrium: g0 = 0
-            zk += g0[k] * _duhamel_j(d[k], e_d, 1.0 + 0.0j, 0.0j, consts[0, k],
+            zk += g0[k] * duhamel_j(d[k], e_d, 1.0 + 0.0j, 0.0j, consts[0, k],
                                      consts[1, k].real, h)
         if forced:
-            jp = _duhamel_j(d[k], e_d, e_p, 1j * forcing_omega, consts[2, k], consts[3, k].real, h)
-            jm = _duhamel_j(d[k], e_d, e_m, -1j * forcing_omega, consts[4, k], consts[5, k].real, h)
+            jp = duhamel_j(d[k], e_d, e_p, 1j * forcing_omega, consts[2, k], consts[3, k].real, h)
+            jm = duhamel_j(d[k], e_d, e_m, -1j * forcing_omega, consts[4, k], consts[5, k].real, h)
             zk += g1[k] * (ph * jp - ph.conjugate() * jm) / 2j
         z_out[k] = zk
 

@@ -16,7 +16,7 @@ from .records import write_record, write_stick
 from .stick import stick_force_integral
 
 
-@kernel
+@inline_kernel
 def impact(flight, stop, law, tol, limits, buf, out, point, bounces, t_star):
     """The impact map at t_star on the event state (buf.trial_eta, buf.trial_deta), recorded
     if t_star >= t_record; the state after it becomes the flight base and the accepted point.
@@ -46,7 +46,7 @@ def impact(flight, stop, law, tol, limits, buf, out, point, bounces, t_star):
     base = set_flight_base(t_star, eb, db, buf.base_eta, buf.base_deta, flight.forcing_omega)
     _copy(eb, db, buf.eta, buf.deta)
     g_a = dot(phi, buf.eta) - 1.0
-    step = max(point.step, stop.reset_step)
+    step = max(point.step, flight.reset_step)
     if counters[rec.IMPACTS] >= limits.max_impacts:
         return (base, Point(t_star, g_a, v_plus, step, True, point.decisions), bounces, FLIGHT,
                 st.MAX_IMPACTS)
@@ -58,7 +58,7 @@ def impact(flight, stop, law, tol, limits, buf, out, point, bounces, t_star):
     return base, Point(t_star, g_a, v_plus, step, True, 0), bounces, FLIGHT, st.OK
 
 
-@kernel
+@inline_kernel
 def enter_contact(flight, stop, system, buf, out, point, t_star):
     """A penalty contact begins at t_star with the event state (buf.trial_eta,
     buf.trial_deta): it becomes the flight base (for the free modes) and the contact's start.
@@ -74,11 +74,11 @@ def enter_contact(flight, stop, system, buf, out, point, t_star):
     _copy(eb, db, buf.eta, buf.deta)
     depth, rate = enter_stop_phase(t_star, system, buf)
     return (base,
-            Point(t_star, point.gap, point.rate, stop.reset_step, False, point.decisions),
+            Point(t_star, point.gap, point.rate, flight.reset_step, False, point.decisions),
             Contact(t_star, depth, rate, max(depth, 0.0), velocity, energy))
 
 
-@kernel
+@inline_kernel
 def decide_contact(flight, stop, law, system, buf, out, point, bounces, held, decisions):
     """The contact decision at point.t, on the stop with the accepted state: put it exactly on
     the stop (the new flight base); held if the contact force lam = g'' / U that would keep it
@@ -102,7 +102,7 @@ def decide_contact(flight, stop, law, system, buf, out, point, bounces, held, de
     return base, Point(t, 0.0, 0.0, step, True, decisions), held, FLIGHT
 
 
-@kernel
+@inline_kernel
 def release(flight, stop, system, t_end, buf, out, base, point, held, t_hit, lam):
     """The held phase ends at t_hit with contact force lam (zero, or >= 0 at the end of the
     run): the sticking interval is written, the state put on the stop becomes the flight base.
@@ -120,10 +120,10 @@ def release(flight, stop, system, t_end, buf, out, base, point, held, t_hit, lam
                                                  stop.unit_velocity, flight.omega)
     base = set_flight_base(t_hit, buf.eta, buf.deta, buf.base_eta, buf.base_deta,
                            flight.forcing_omega)
-    return base, Point(t_hit, 0.0, 0.0, stop.reset_step, True, 0), FLIGHT
+    return base, Point(t_hit, 0.0, 0.0, flight.reset_step, True, 0), FLIGHT
 
 
-@kernel
+@inline_kernel
 def leave_contact(flight, stop, law, system, limits, buf, out, base, point, contact, t_hit, g):
     """A penalty contact ends at t_hit with penetration g (zero, or >= 0 at the end of the
     run): its record is written (start, entry and exit velocity and energy, impulse
@@ -145,7 +145,7 @@ def leave_contact(flight, stop, law, system, limits, buf, out, base, point, cont
         return (base, Point(t_hit, point.gap, point.rate, point.step, point.leaving,
                             point.decisions), CONTACT, st.OK)
     base = set_flight_base(t_hit, eta, deta, buf.base_eta, buf.base_deta, flight.forcing_omega)
-    after = Point(t_hit, dot(stop.phi, eta) - 1.0, dot(stop.phi, deta), stop.reset_step, True,
+    after = Point(t_hit, dot(stop.phi, eta) - 1.0, dot(stop.phi, deta), flight.reset_step, True,
                   point.decisions)
     if counters[rec.IMPACTS] >= limits.max_impacts:
         return base, after, FLIGHT, st.MAX_IMPACTS
