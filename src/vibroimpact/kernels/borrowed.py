@@ -5,8 +5,8 @@ tuple argument costs two atomic operations per call, and the exact driver's phas
 named tuples of some 30 arrays once or more per step -- more than the step itself costs.
 A borrowed view is the same array with no owner (a NULL meminfo), for which numba's
 reference counting does nothing.  ``run_exact`` borrows its constants and buffers once, for
-the duration of the call; the owners (its arguments and its own buffer tuple, kept in use to
-its end) outlive every view, and no view is returned.
+the duration of the call; the owners (its arguments, and the Flight, StopSystem and Buffers
+it builds, kept in use to its end) outlive every view, and no view is returned.
 """
 
 from numba import types

@@ -2,12 +2,13 @@
 
 The driver is a phase machine; ``run_exact`` only dispatches on the phase (exact_state.py):
 
-    FLIGHT --(gap reaches the stop)--> EVENT --(impact, bounces on)-----------> FLIGHT
-      ^  |                               |----(impact, the force would hold)-> DECISION
-      |  '--(back at once after leaving)------------------------------------> DECISION
-      |                                  '----(penalty law)--> CONTACT --> EXIT --> FLIGHT
-      |                                  DECISION --(force > 0)--> HELD --> RELEASE --> FLIGHT
-      '----------------------------------DECISION --(force <= 0)--------------------'
+    FLIGHT   -> FLIGHT (no event in the step) | EVENT (the gap reaches the stop)
+                | DECISION (back into the stop within one step of leaving it)
+    EVENT    -> FLIGHT (impact, bouncing on) | DECISION (impact; the force would now hold)
+                | CONTACT (penalty law: a contact begins)
+    DECISION -> HELD (the force that holds the beam on the stop is positive) | FLIGHT
+    HELD     -> HELD | RELEASE (the force falls to zero)          RELEASE -> FLIGHT
+    CONTACT  -> CONTACT | EXIT (the penetration falls to zero)    EXIT    -> FLIGHT
 
 FLIGHT, HELD and CONTACT each take one certified step (flight_phase.py, held_phase.py); the
 others act at the stop (stop_events.py).  Accumulating impacts (chatter) hand over to sticking
@@ -19,12 +20,16 @@ segment (the flight base, and the on-stop phase's start), so no error accumulate
 The loop, not the phases, writes the samples and runs the energy audit (audit.py), once per
 segment, before the segment's base changes.
 
-Conventions.  Per-scene constants are named tuples built in Python (engine/closed_form.py):
-``Flight``, ``StopSystem``, ``Stop``, ``Law``, ``Tolerances``, ``Quadrature``, plus ``Limits``
-and ``Output`` per call.  Per-run state is named tuples that phase functions take and return
-(``FlightBase``, ``Point``, ``Held``, ``Contact``, ``Bounces``, ``Audit``) with the ``Buffers``
-arrays written in place; phases add their tallies to ``Output.counters`` through the
-``records`` indices (``records.COUNTER_NAMES``), the loop owns the step and sample counts.
+Conventions.  The constants are named tuples built in Python (engine/closed_form.py):
+``Modes``, ``PackedSystem``, ``Stop``, ``Law``, ``Tolerances``, ``Quadrature``, ``Limits`` and
+``Output``; from the first two the driver derives ``Flight`` and ``StopSystem`` once per call.
+Per-run state is named tuples that phase functions take and return (``FlightBase``,
+``Point``, ``Held``, ``Contact``, ``Bounces``, ``Audit``) with the ``Buffers`` arrays written
+in place; phases add their tallies to ``Output.counters`` through the ``records`` indices
+(``records.COUNTER_NAMES``), the loop owns the step and sample counts.  The phases see
+borrowed views of all arrays (borrowed.py), so passing them costs no reference counting; the
+step phases and the stop events are inlined into the loop (``inline_kernel``), where a call
+would copy their named tuples (a few hundred machine words) every step or event.
 
 The driver is resumable: it stops with a status, leaves the state where it stopped, and the
 caller may call it again from there (``CAPACITY`` when the impact buffer is full, and
