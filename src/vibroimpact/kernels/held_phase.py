@@ -97,7 +97,8 @@ def write_stop_samples(k, t_limit, base, flight, system, t_start, buf, out):
 @kernel
 def refine_contact_maximum(lo, hi, dg_lo, dg_hi, t_s, system, z0, zt):
     """Deepest penetration in [lo, hi] of a contact whose g' > 0 at lo (Newton on g' with
-    bisection; g' <= 0 at hi or g < 0 there); returns (time, g there, evaluations).
+    bisection; g' <= 0 at hi or g < 0 there); returns (time, g there, evaluations).  (g has no
+    direct forcing term: the contact system's beta is 0.)
 
     g near its maximum is flat: a time error dt changes it by g'' dt^2 / 2, so stopping at
     dt = 1e-8 (hi - lo) leaves ~1e-16 of g_max."""
