@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 
-from vibroimpact.kernels.flight import flight_model, flight_state, forcing_phase
+from vibroimpact.kernels.flight import Modes, flight_model, flight_state, forcing_phase
 
 
 def flight_state_py(h, t0, eta0, deta0, omega, zeta, b, forcing_omega):
@@ -17,7 +17,7 @@ def flight_state_py(h, t0, eta0, deta0, omega, zeta, b, forcing_omega):
     deta = np.empty_like(omega)
     b = np.ascontiguousarray(b, dtype=np.float64)
     forced = bool(forcing_omega > 0.0 and np.any(b != 0.0))
-    flight = flight_model(omega, decay, omega_d, b, float(forcing_omega), forced)
+    flight = flight_model(Modes(omega, decay, omega_d, b, float(forcing_omega), forced))
     flight_state(float(h), forcing_phase(float(forcing_omega), float(t0)),
                  np.ascontiguousarray(eta0, dtype=np.float64),
                  np.ascontiguousarray(deta0, dtype=np.float64), flight, eta, deta)
