@@ -355,7 +355,7 @@ def test_numpy_scalars_are_cleaned():
 # --------------------------------------------------------------------------- laws and methods
 
 
-def test_every_law_runs_with_an_integrator():
+def test_penalty_with_rk4_and_scan_with_a_step_build():
     s = scene_from_dict({"obstacle": {"law": "penalty", "stiffness": 1e8},
                          "solver": {"method": "rk4", "dt": 1e-5}})
     assert s.obstacle.law == "penalty" and s.solver.method == "rk4"
