@@ -10,11 +10,12 @@ import numba
 
 @contextlib.contextmanager
 def one_thread():
-    """Run the block with numba (and BLAS, through joblib/loky) at one thread, then restore."""
+    """Run the block with numba at one thread, then restore (BLAS threads are capped by the
+    caller's joblib ``inner_max_num_threads=1``)."""
     try:
         old = numba.get_num_threads()
         numba.set_num_threads(1)
-    except Exception:  # pragma: no cover - numba without a threading layer
+    except ValueError:  # pragma: no cover - numba could load no threading layer
         old = None
     try:
         yield

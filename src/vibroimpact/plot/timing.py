@@ -36,7 +36,7 @@ def _scene_title(ds) -> str:
     """One line of the base scene's parameters (from the scene_toml attribute)."""
     try:
         s = tomllib.loads(ds.attrs.get("scene_toml", ""))
-    except Exception:  # noqa: BLE001 - a title is not worth failing over
+    except (tomllib.TOMLDecodeError, TypeError):     # a title is not worth failing over
         return ""
     ob, fo, so = s.get("obstacle", {}), s.get("forcing", {}), s.get("solver", {})
     parts = []
