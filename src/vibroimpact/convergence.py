@@ -43,7 +43,6 @@ from __future__ import annotations
 import math
 import re
 
-import joblib
 import numpy as np
 import xarray as xr
 
@@ -190,6 +189,8 @@ def _run_all(scenes, jobs: int):
         return [_one(s) for s in scenes]
     # the largest N first (most expensive), results put back in order
     order = sorted(range(len(scenes)), key=lambda i: -scenes[i].beam.modes)
+    import joblib      # only for jobs > 1: keeps ``import vibroimpact`` light
+
     with joblib.parallel_config(backend="loky", inner_max_num_threads=1):
         results = joblib.Parallel(n_jobs=jobs, batch_size=1)(
             joblib.delayed(_one)(scenes[i]) for i in order)
