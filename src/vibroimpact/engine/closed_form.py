@@ -14,7 +14,6 @@ import numpy as np
 from ..kernels.exact import run_exact
 from ..kernels.exact_state import Law, Limits, Output, Quadrature, Stop, Tolerances
 from ..kernels.flight import Modes
-from ..kernels.impact import PENALTY
 from ..kernels.stick import PackedSystem
 from ..scene import Scene
 from .drive import RunResult, drive
@@ -49,7 +48,7 @@ def driver_constants(model: Model, scene: Scene, audit: bool):
                      basis=sk.basis, eta_star=sk.eta_star, l0=float(sk.l0), beta=float(sk.beta)),
         Stop(phi=model.phi_impact, unit_velocity=float(model.unit_velocity)),
         Law(code=int(model.law_code), restitution=float(model.restitution),
-            collocation=model.collocation, penalty=bool(model.law_code == PENALTY),
+            collocation=model.collocation, penalty=model.penalty,
             stiffness=float(model.stiffness)),
         Tolerances(penetration=float(solver.penetration_tol), time_rtol=float(solver.time_rtol),
                    chatter_velocity=float(solver.chatter_velocity_tol),

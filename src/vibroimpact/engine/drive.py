@@ -101,7 +101,6 @@ def drive(model: Model, scene: Scene, call, *, eta=None, deta=None, t_start=0.0,
     deta_full = np.zeros(model.n_modes)
     eta_full[act] = e
     deta_full[act] = d
-    damped_scene = scene.beam.damping != 0.0
     return RunResult(
         status=int(code), t_reached=t, impacts=np.concatenate(chunks, axis=0),
         impacts_total=int(totals["impacts"]), sticks=np.concatenate(stick_chunks, axis=0),
@@ -109,8 +108,8 @@ def drive(model: Model, scene: Scene, call, *, eta=None, deta=None, t_start=0.0,
         root_iterations=int(totals["root_iterations"]),
         graze_iterations=int(totals["graze_iterations"]),
         min_impact_velocity=min_v, grazing_margin=margin, energy_lost=totals["energy_lost"],
-        work_force=(totals["work_force"] if audit or not (model.forced or damped_scene)
+        work_force=(totals["work_force"] if audit or not (model.forced or model.damped)
                     else math.nan),
-        energy_damped=totals["energy_damped"] if audit or not damped_scene else math.nan,
+        energy_damped=totals["energy_damped"] if audit or not model.damped else math.nan,
         rejected_steps=int(totals["rejected_steps"]), energy_stored=c["energy_stored"],
     )

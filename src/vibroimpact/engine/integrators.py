@@ -30,7 +30,7 @@ def run_integrator(model, scene, t_end: float, *, eta=None, deta=None, t_start=0
     measured by these methods) and ``graze_iterations`` 0.
     """
     audit_on = scene.solver.energy_audit if energy_audit is None else bool(energy_audit)
-    audit = bool(audit_on and (model.forced or model.decay.max() > 0.0))
+    audit = bool(audit_on and (model.forced or model.damped))
     dynamics, law, method, tolerances = kernel_constants(model, scene.solver, audit)
     t_end = float(t_end)
     t_record = float(t_record)

@@ -43,6 +43,11 @@ class Model:
     contact_damping: float = 0.0  # penalty: Hunt-Crossley factor (force K d^e (1 + c d'))
 
     @property
+    def damped(self) -> bool:
+        """Modal damping on: the energy audit has dissipation to integrate."""
+        return bool(self.decay.max() > 0.0)
+
+    @property
     def penalty(self) -> bool:
         """A penalty contact phase instead of an impact map."""
         return self.law_code == PENALTY
