@@ -25,21 +25,21 @@ def sources_digest(folder: Path) -> str:
 
 
 def cache_folders(folder: Path) -> set[Path]:
-    """The folders numba caches the functions of ``folder/*.py`` in: numba's own locator is
-    asked with a probe function that claims to live in each file."""
+    """The folder numba caches the functions of ``folder/*.py`` in (numba's locators depend
+    on a source's folder only, so one probe function that claims to live there is asked)."""
     try:
         from numba.core.caching import CompileResultCacheImpl
     except ImportError:        # another numba layout: fall back to the in-tree cache
         return {folder / "__pycache__"}
-    found = set()
-    for source in sorted(folder.glob("*.py")):
-        namespace = {}
-        exec(compile("def probe():\n    pass\n", str(source), "exec"), namespace)
-        try:
-            found.add(Path(CompileResultCacheImpl(namespace["probe"])._locator.get_cache_path()))
-        except (RuntimeError, AttributeError):
-            pass               # no writable cache location: numba will not cache these
-    return found
+    sources = sorted(folder.glob("*.py"))
+    if not sources:
+        return set()
+    namespace = {}
+    exec(compile("def probe():\n    pass\n", str(sources[0]), "exec"), namespace)
+    try:
+        return {Path(CompileResultCacheImpl(namespace["probe"])._locator.get_cache_path())}
+    except (RuntimeError, AttributeError):
+        return set()           # no writable cache location: numba will not cache these
 
 
 def invalidate_stale_cache(folder: Path = Path(__file__).parent, caches=None) -> bool:

@@ -5,7 +5,7 @@ point and next phase; impact and sticking rows and counters are written on the w
 
 from . import records as rec
 from . import status as st
-from ._jit import inline_kernel, kernel
+from ._jit import inline_kernel
 from .decisions import accumulation_point, dot, holds_after_impact, project_to_stop
 from .events import gap_curvature
 from .exact_state import (CONTACT, DECISION, FLIGHT, HELD, Bounces, Contact, Held, Point,
