@@ -66,7 +66,7 @@ def load(name: str, quick: bool, repeats: int | None):
 
 
 def sel(da, **where):
-    return da.sel(where)       # a dict: sel(method=...) would be sel's own argument
+    return da.sel(where)
 
 
 def time_to_reach(times, errors, target):
@@ -92,17 +92,17 @@ def fig13_summary(ds):
     rows, ratios = [], {}
     for method in [str(m) for m in ds.method.values]:
         for law in [str(v) for v in ds.law.values]:
-            w = sel(wall, law=law, method=method)
-            st = sel(ds.status.isel(setting=0), law=law, method=method)
-            rows.append(dict(method=method, law=law,
-                             settings=str(sel(ds.solver_settings, method=method).values[0]),
+            w = sel(wall, law=law, solver=method)
+            st = sel(ds.status.isel(setting=0), law=law, solver=method)
+            rows.append(dict(solver=method, law=law,
+                             settings=str(sel(ds.solver_settings, solver=method).values[0]),
                              wall_lo_s=float(sel(w, modes=n_lo)), wall_hi_s=float(sel(w, modes=n_hi)),
-                             impacts_hi=int(sel(sel(ds.impacts.isel(setting=0), law=law, method=method), modes=n_hi)),
-                             steps_hi=int(sel(sel(ds.steps.isel(setting=0), law=law, method=method), modes=n_hi)),
-                             error_hi=float(sel(sel(ds.error.isel(setting=0), law=law, method=method), modes=n_hi)),
+                             impacts_hi=int(sel(sel(ds.impacts.isel(setting=0), law=law, solver=method), modes=n_hi)),
+                             steps_hi=int(sel(sel(ds.steps.isel(setting=0), law=law, solver=method), modes=n_hi)),
+                             error_hi=float(sel(sel(ds.error.isel(setting=0), law=law, solver=method), modes=n_hi)),
                              all_ok=bool(np.all(st.values == 0))))
         if {"impulse", "penalty"} <= set(map(str, ds.law.values)):
-            ratio = (sel(wall, law="penalty", method=method) / sel(wall, law="impulse", method=method))
+            ratio = (sel(wall, law="penalty", solver=method) / sel(wall, law="impulse", solver=method))
             ratios[method] = {int(m): float(ratio.sel(modes=m)) for m in modes}
     return dict(modes_lo=n_lo, modes_hi=n_hi, rows=rows, penalty_over_impulse=ratios)
 
@@ -111,16 +111,16 @@ def wp_summary(ds, target):
     law = str(ds.law.values[0])
     n = int(ds.modes.values[0])
     out = {}
-    exact_time = float(sel(ds.wall_time_median, law=law, modes=n, method="exact").isel(setting=0))
+    exact_time = float(sel(ds.wall_time_median, law=law, modes=n, solver="exact").isel(setting=0))
     for method in [str(m) for m in ds.method.values]:
-        t = sel(ds.wall_time_median, law=law, modes=n, method=method).values
-        e = sel(ds.impact_time_error, law=law, modes=n, method=method).values
+        t = sel(ds.wall_time_median, law=law, modes=n, solver=method).values
+        e = sel(ds.impact_time_error, law=law, modes=n, solver=method).values
         ladder = [
-            dict(setting=str(sel(ds.solver_settings, method=method).values[r]), wall_s=float(t[r]),
+            dict(setting=str(sel(ds.solver_settings, solver=method).values[r]), wall_s=float(t[r]),
                  impact_time_error=float(e[r]),
-                 energy_error=float(sel(ds.energy_error, law=law, modes=n, method=method).values[r]),
-                 missed_impacts=float(sel(ds.missed_impacts, law=law, modes=n, method=method).values[r]),
-                 steps=int(sel(ds.steps, law=law, modes=n, method=method).values[r]))
+                 energy_error=float(sel(ds.energy_error, law=law, modes=n, solver=method).values[r]),
+                 missed_impacts=float(sel(ds.missed_impacts, law=law, modes=n, solver=method).values[r]),
+                 steps=int(sel(ds.steps, law=law, modes=n, solver=method).values[r]))
             for r in range(t.size) if np.isfinite(t[r])]
         reach, how = (exact_time, "reference") if method == "exact" else time_to_reach(t, e, target)
         out[method] = dict(ladder=ladder, time_to_target_s=reach, how=how,

@@ -110,7 +110,7 @@ def test_timing_sweep_and_plot(tmp_path, capsys):
     code, out, err = run_cli(capsys, "sweep", sweep, "-o", out_nc, "--quiet")
     assert code == 0, err
     with xr.open_dataset(out_nc) as ds:
-        assert ds.wall_time.dims == ("law", "method", "modes", "setting", "repeat")
+        assert ds.wall_time.dims == ("law", "solver", "modes", "setting", "repeat")
         assert ds.sizes["setting"] == 1 and "missed_impacts" in ds
     fig = str(tmp_path / "t.png")
     assert run_cli(capsys, "plot", out_nc, "-o", fig, "--quiet")[0] == 0

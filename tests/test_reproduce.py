@@ -271,9 +271,9 @@ def test_fig13_quick_writes_the_timing_dataset_and_figure(tmp_path):
     assert _is_png(tmp_path / "fig13.png")
     ds = _open(tmp_path / "fig13_timing.nc")
     assert ds.attrs["kind"] == "timing" and ds.attrs["reproduce_quick"] == 1
-    assert {"law", "method", "modes"} <= set(ds.dims) and ds.sizes["modes"] == 2
-    assert "impulse" in ds.law.values and "exact" in ds.method.values
-    assert np.all(np.isfinite(ds.wall_time_median.sel({"law": "impulse", "method": "exact"}).values))
+    assert {"law", "solver", "modes"} <= set(ds.dims) and ds.sizes["modes"] == 2
+    assert "impulse" in ds.law.values and "exact" in ds.solver.values
+    assert np.all(np.isfinite(ds.wall_time_median.sel(law="impulse", solver="exact").values))
 
 
 def test_quick_horizon_is_shorter_than_the_papers():

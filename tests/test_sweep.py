@@ -483,13 +483,13 @@ def test_timing_sweep():
     assert any(s.startswith("method rk4") for s in spec.skipped)
     assert any(s.startswith("method scan") for s in spec.skipped)
     ds = run_sweep(spec)
-    assert ds.wall_time.dims == ("law", "method", "modes", "setting", "repeat")
-    assert ds.wall_time_median.dims == ("law", "method", "modes", "setting")
+    assert ds.wall_time.dims == ("law", "solver", "modes", "setting", "repeat")
+    assert ds.wall_time_median.dims == ("law", "solver", "modes", "setting")
     assert ds.sizes["setting"] == 1
     assert np.all(ds.wall_time.values > 0)
     assert np.all(ds.impacts.values > 0)
     for name in ("error", "impact_time_error", "missed_impacts", "state_error", "energy_error"):
-        np.testing.assert_array_equal(ds[name].sel({"method": "exact"}).values, 0.0)
+        np.testing.assert_array_equal(ds[name].sel(solver="exact").values, 0.0)
         assert ds[name].attrs["long_name"] and ds[name].attrs["comment"]
     assert np.all(ds.status.values == st.OK)
     assert "method rk4" in ds.attrs["skipped"]

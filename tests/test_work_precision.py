@@ -184,8 +184,8 @@ def test_exact_against_itself_and_scan_over_a_grazing_impact(tmp_path):
     spec = spec_of('[sweep]\nmethods = ["exact", "scan"]\nmodes = [1]\nrepeats = 1\nerror_samples = 20\n'
                    '[sweep.settings]\nscan = { dt = [1e-2, 1e-4] }\n', scene=GRAZING)
     ds = run_sweep(spec)
-    assert ds.wall_time.dims == ("law", "method", "modes", "setting", "repeat")
-    ex = ds.sel({"method": "exact"}).isel(law=0, modes=0)
+    assert ds.wall_time.dims == ("law", "solver", "modes", "setting", "repeat")
+    ex = ds.sel(solver="exact").isel(law=0, modes=0)
     assert int(ex.impacts[0]) >= 1 and int(ex.status[1]) == sw.NO_SETTING
     for name in ("error", "impact_time_error", "missed_impacts", "energy_error", "state_error"):
         assert np.isnan(ex[name][1])                    # exact has no rung 1
@@ -194,17 +194,17 @@ def test_exact_against_itself_and_scan_over_a_grazing_impact(tmp_path):
     ref = vi.simulate(scene_from_dict(tomllib.loads(GRAZING)))
     t_star = math.acos(-1.0 / 1.000001) / math.pi**2
     assert ref.sizes["impact"] == 1 and abs(float(ref.impact_time[0]) - t_star) < 1e-13
-    scan = ds.sel({"method": "scan"}).isel(law=0, modes=0)
+    scan = ds.sel(solver="scan").isel(law=0, modes=0)
     assert np.all(scan.status.values == st.OK)
     assert float(scan.missed_impacts[0]) > 0            # dt = 0.01 steps over the graze
     assert float(scan.impact_time_error[0]) == math.inf
     assert float(scan.missed_impacts[1]) == 0           # dt = 1e-4 sees it
     assert float(scan.impact_time_error[1]) < 1e-10
-    assert ds.setting_name.sel({"method": "scan"}).item() == "dt"
-    np.testing.assert_array_equal(ds.setting_value.sel({"method": "scan"}).values, [1e-2, 1e-4])
-    assert ds.solver_settings.sel({"method": "scan"}).values.tolist() == ["dt=0.01", "dt=0.0001"]
-    assert ds.setting_name.sel({"method": "exact"}).item() == ""
-    assert np.all(ds.steps.sel({"method": "scan"}).values > 0)
+    assert ds.setting_name.sel(solver="scan").item() == "dt"
+    np.testing.assert_array_equal(ds.setting_value.sel(solver="scan").values, [1e-2, 1e-4])
+    assert ds.solver_settings.sel(solver="scan").values.tolist() == ["dt=0.01", "dt=0.0001"]
+    assert ds.setting_name.sel(solver="exact").item() == ""
+    assert np.all(ds.steps.sel(solver="scan").values > 0)
     for name in sw.TIMING_VARIABLES:
         assert ds[name].attrs["long_name"] and ds[name].attrs["comment"], name
     # the work-precision figure (a ladder) through the command line
@@ -217,7 +217,7 @@ def test_exact_against_itself_and_scan_over_a_grazing_impact(tmp_path):
 def test_dopri5_impact_time_error_falls_with_rtol(tmp_path):
     spec = spec_of(LADDERS)
     ds = run_sweep(spec)
-    d = ds.sel({"method": "dopri5"}).isel(law=0, modes=0)
+    d = ds.sel(solver="dopri5").isel(law=0, modes=0)
     assert np.all(d.status.values == st.OK)
     err = d.impact_time_error.values
     assert np.all(np.isfinite(err)) and err[0] > err[1] > err[2]
@@ -245,7 +245,7 @@ def test_fig13_plot_with_laws_and_methods(tmp_path):
                    scene=FORCED.replace("t_end = 0.6", "t_end = 0.3"))
     ds = run_sweep(spec)
     assert ds.sizes["setting"] == 1
-    assert ds.solver_settings.sel({"method": "dopri5"}).values.tolist() == ["rtol=1e-09, atol=1e-12"]
+    assert ds.solver_settings.sel(solver="dopri5").values.tolist() == ["rtol=1e-09, atol=1e-12"]
     assert np.all(np.isfinite(ds.wall_time_median.values))
     assert np.all(ds.missed_impacts.values == 0)
     path = plot_dataset(ds, tmp_path / "fig13.png", dpi=40)

@@ -14,13 +14,10 @@ except ImportError:  # pragma: no cover - Python < 3.11
 
 
 def _case_label(ds, method, setting=0) -> str:
-    """'dopri5 (rtol=1e-09, atol=1e-12)' from the dataset's solver_settings, if any.
-
-    (Every selection here passes a dict: ``sel(method=...)`` would be sel's own lookup-method
-    argument, not the method coordinate.)"""
+    """'dopri5 (rtol=1e-09, atol=1e-12)' from the dataset's solver_settings, if any."""
     if "solver_settings" not in ds:
         return str(method)
-    text = str(ds["solver_settings"].sel({"method": method}).values[setting])
+    text = str(ds["solver_settings"].sel(solver=method).values[setting])
     return f"{method} ({text})" if text else str(method)
 
 
@@ -29,7 +26,7 @@ def _timing_4d(ds, name):
     da = ds[name]
     if "setting" not in da.dims:
         da = da.expand_dims(setting=[0], axis=-1)
-    return da.transpose("law", "method", "modes", "setting")
+    return da.transpose("law", "solver", "modes", "setting")
 
 
 def _scene_title(ds) -> str:
@@ -67,7 +64,7 @@ def fig13(ds, plt, title):
     wall = _timing_4d(ds, "wall_time_median")
     err = _timing_4d(ds, "error")
     laws = [str(v) for v in ds["law"].values]
-    methods = [str(v) for v in ds["method"].values]
+    methods = [str(v) for v in ds["solver"].values]
     modes = np.asarray(ds["modes"].values)
     order = np.argsort(modes)
     n0 = int(modes[order[0]])
@@ -88,17 +85,17 @@ def fig13(ds, plt, title):
         colour = colours[mi % len(colours)]
         label_m = _case_label(ds, method)
         for law in laws:
-            t = wall.sel({"law": law, "method": method}).isel(setting=0).values[order] / ref
+            t = wall.sel(law=law, solver=method).isel(setting=0).values[order] / ref
             kw = dict(color=colour, ls=styles.get(law, "-."), marker="o" if law == "impulse" else "s",
                       ms=4, label=f"{law}, {label_m}")
             if np.any(np.isfinite(t)):
                 ax.semilogy(modes[order], t, **kw)
-            e = err.sel({"law": law, "method": method}).isel(setting=0).values[order]
+            e = err.sel(law=law, solver=method).isel(setting=0).values[order]
             if np.any(np.isfinite(e) & (e > 0)):
                 axe.semilogy(modes[order], np.where(e > 0, e, np.nan), **kw)
         if ratio_panel:
-            r = (wall.sel({"law": "penalty", "method": method}).isel(setting=0).values[order]
-                 / wall.sel({"law": "impulse", "method": method}).isel(setting=0).values[order])
+            r = (wall.sel(law="penalty", solver=method).isel(setting=0).values[order]
+                 / wall.sel(law="impulse", solver=method).isel(setting=0).values[order])
             if np.any(np.isfinite(r)):
                 axes[1].plot(modes[order], r, color=colour, marker="o", ms=4, label=label_m)
     ax.set_xlabel("number of modes N")
@@ -143,7 +140,7 @@ def work_precision(ds, plt, title):
     the first mode count of the dataset."""
     law = str(ds["law"].values[0])
     n = int(ds["modes"].values[0])
-    methods = [str(v) for v in ds["method"].values]
+    methods = [str(v) for v in ds["solver"].values]
     wall = _timing_4d(ds, "wall_time_median").sel(law=law, modes=n)
     panels = [("impact_time_error", "impact-time error (max over exact impacts)"),
               ("energy_error", "final energy error, relative")]
@@ -154,15 +151,15 @@ def work_precision(ds, plt, title):
         err = _timing_4d(ds, name).sel(law=law, modes=n)
         floor_used = False
         for mi, method in enumerate(methods):
-            t = wall.sel({"method": method}).values
-            e = err.sel({"method": method}).values
+            t = wall.sel(solver=method).values
+            e = err.sel(solver=method).values
             keep = np.isfinite(t) & np.isfinite(e)
             if not np.any(keep):
                 continue
             zero = keep & (e <= 0)
             floor_used |= bool(np.any(zero))
             y = np.where(e > 0, e, WP_FLOOR)
-            key = str(ds["setting_name"].sel({"method": method}).values) if "setting_name" in ds else ""
+            key = str(ds["setting_name"].sel(solver=method).values) if "setting_name" in ds else ""
             colour = colours[mi % len(colours)]
             if method == "exact" and not key:
                 ax.loglog(t[keep], y[keep], ls="", marker="*", ms=15, color=colour,
@@ -172,7 +169,7 @@ def work_precision(ds, plt, title):
             ax.loglog(t[keep], y[keep], marker=markers[mi % len(markers)], ms=5, color=colour,
                       label=label)
             if key:
-                values = ds["setting_value"].sel({"method": method}).values
+                values = ds["setting_value"].sel(solver=method).values
                 for tt, yy, v in zip(t[keep], y[keep], values[keep]):
                     ax.annotate(f"{v:.0e}", (tt, yy), textcoords="offset points", xytext=(4, 3),
                                 fontsize=6, color=colour)
@@ -188,7 +185,7 @@ def work_precision(ds, plt, title):
     notes = []
     if missed is not None:
         for method in methods:
-            mv = missed.sel({"method": method}).values
+            mv = missed.sel(solver=method).values
             if np.any(np.isfinite(mv) & (mv != 0)):
                 notes.append(f"{method} missed impacts per rung: "
                              + ", ".join("-" if not np.isfinite(x) else f"{int(x)}" for x in mv))

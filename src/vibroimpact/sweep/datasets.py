@@ -178,16 +178,16 @@ def _bifurcation_variables(spec: BifurcationSpec, g: dict, shaped, point_dims) -
 
 
 def timing_dataset(spec: TimingSpec, done: dict) -> xr.Dataset:
-    """Cases on (law, method, modes, setting); timed runs on ``repeat``."""
+    """Cases on (law, solver, modes, setting); timed runs on ``repeat``."""
     g = _gather(spec, done)
     laws, methods, modes = (a.values for a in spec.axes)
     nl, nm, nk, ns = len(laws), len(methods), len(modes), spec.n_settings
 
     def shaped(values, extra=()):
         a = np.asarray(values).reshape((nl, nk, nm, ns) + tuple(extra))
-        return np.moveaxis(a, 2, 1)         # (law, method, modes, setting, ...)
+        return np.moveaxis(a, 2, 1)         # (law, solver, modes, setting, ...)
 
-    dims = ("law", "method", "modes", "setting")
+    dims = ("law", "solver", "modes", "setting")
     wall = shaped(g["wall_time"], (spec.repeats,))
     absent = shaped(g["status"]) == NO_SETTING
     with np.errstate(all="ignore"):
@@ -217,7 +217,7 @@ def timing_dataset(spec: TimingSpec, done: dict) -> xr.Dataset:
     data.update(_settings_variables(spec))
     coords = {
         "law": ("law", np.array(laws, dtype=object), {"long_name": "obstacle.law"}),
-        "method": ("method", np.array(methods, dtype=object), {"long_name": "solver.method"}),
+        "solver": ("solver", np.array(methods, dtype=object), {"long_name": "solver method (solver.method)"}),
         "modes": ("modes", np.array(modes, dtype=np.int64), {"long_name": "beam.modes"}),
         "setting": ("setting", np.arange(ns), {"long_name": "rung of the method's settings "
                                                "ladder (sweep.settings; 0 = its first value)"}),
@@ -246,11 +246,11 @@ def _settings_variables(spec: TimingSpec) -> dict:
             if s.key:
                 value[c, r] = float(s.values[r])
     return {
-        "setting_name": _var(("method",), key, "solver key of the method's ladder "
+        "setting_name": _var(("solver",), key, "solver key of the method's ladder "
                              "(sweep.settings)", units="", comment="'': no ladder"),
-        "setting_value": _var(("method", "setting"), value, "value of the ladder's solver "
+        "setting_value": _var(("solver", "setting"), value, "value of the ladder's solver "
                               "key at this rung", comment="NaN: no ladder, or beyond it"),
-        "solver_settings": _var(("method", "setting"), described, "solver overrides of the "
+        "solver_settings": _var(("solver", "setting"), described, "solver overrides of the "
                                 "case (sweep.settings)", units="",
                                 comment="'': the base scene's solver"),
     }

@@ -177,9 +177,15 @@ def _axis_range(table: Mapping, path: str, where: str) -> tuple:
     return tuple(float(v) for v in grid)
 
 
+# Names that ``Dataset.sel``/``isel`` take as their own keywords: a dimension so named cannot
+# be selected in keyword form (``ds.sel(method="exact")`` means a fill method).
+XARRAY_KEYWORDS = frozenset({"method", "tolerance", "drop", "indexers", "missing_dims"})
+
+
 def axis_names(paths: list[str]) -> list[str]:
-    """Dimension names: the last part of each path, or the whole path if those collide."""
+    """Dimension names: the last part of each path, or the whole path (``solver_method``) if
+    those collide with each other or with an xarray keyword."""
     names = [p.rsplit(".", 1)[-1] for p in paths]
-    if len(set(names)) < len(names):
+    if len(set(names)) < len(names) or XARRAY_KEYWORDS.intersection(names):
         names = [p.replace(".", "_") for p in paths]
     return names

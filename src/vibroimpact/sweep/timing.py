@@ -163,7 +163,7 @@ def parse_timing(table: Mapping, base: Scene, text: str, source: str) -> TimingS
 
 
 def _axes(laws, methods, modes) -> tuple[Axis, ...]:
-    return (Axis("obstacle.law", "law", tuple(laws)), Axis("solver.method", "method", tuple(methods)),
+    return (Axis("obstacle.law", "law", tuple(laws)), Axis("solver.method", "solver", tuple(methods)),
             Axis("beam.modes", "modes", tuple(modes)))
 
 
