@@ -23,7 +23,7 @@ LAYERS = {
     "engine": 2,
     "sweep": 3, "convergence": 3, "analysis": 3,
     "plot": 4,
-    "reproduce": 5, "cli": 5, "__init__": 5,
+    "reproduce": 5, "cli": 5, "__init__": 5, "__main__": 5,
 }
 """A module may import only from its own layer or below (``__init__`` is the public facade)."""
 

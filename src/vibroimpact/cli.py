@@ -1,7 +1,9 @@
-"""The ``vibroimpact`` command: ``simulate``, ``sweep``, ``plot``, ``reproduce``, ``convergence``.
+"""vibroimpact: simulate a pinned-pinned beam striking a rigid stop, and sweep its parameters.
 
+Commands: simulate, sweep, plot, reproduce, convergence (``vibroimpact COMMAND --help``).
 Every user error (bad scene, bad option, unwritable output) ends as one line on stderr and
-exit status 2, before any work starts and without leaving an output file behind.
+exit status 2, before any work starts and without leaving an output file behind; a simulation
+that ends with a status other than ok is written, and the command exits with status 1.
 """
 
 from __future__ import annotations
@@ -12,6 +14,13 @@ import sys
 import time
 
 EXIT_USAGE = 2
+EXIT_RUN_FAILED = 1
+DESCRIPTION = ("Simulate a pinned-pinned Euler-Bernoulli beam striking a rigid stop "
+               "(impulse restitution, collocation or penalty impact laws), and sweep its "
+               "parameters into netCDF datasets. Vyasarayani, McPhee & Birkett, J. Appl. Mech. "
+               "(2009).")
+EPILOG = ("Run 'vibroimpact COMMAND --help' for a command's options. Scene and sweep files are "
+          "TOML; the README lists every key, its default and the allowed values.")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -21,33 +30,50 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _build_parser():
-    parser = _Parser(prog="vibroimpact", description=__doc__.splitlines()[0])
-    parser.add_argument("--version", action="store_true", help="print the version and exit")
-    sub = parser.add_subparsers(dest="command", parser_class=_Parser)
-    sim = sub.add_parser("simulate", help="simulate one scene file and write a netCDF dataset")
+    from .scene import METHODS
+
+    parser = _Parser(prog="vibroimpact", description=DESCRIPTION, epilog=EPILOG)
+    parser.add_argument("-V", "--version", action="store_true", help="print the version and exit")
+    sub = parser.add_subparsers(dest="command", parser_class=_Parser, metavar="COMMAND")
+    sim = sub.add_parser("simulate", help="simulate one scene: print its impacts, optionally "
+                         "write them to a netCDF dataset",
+                         description="Simulate one scene file and print a table of its impacts; "
+                         "with -o, also write the whole run to a netCDF dataset.")
     sim.add_argument("scene", help="scene file (TOML)")
-    sim.add_argument("-o", "--output", required=True, help="output netCDF file")
-    sim.add_argument("--t-end", type=float, default=None, help="override solver.t_end")
-    sim.add_argument("--method", default=None, help="override solver.method")
-    sim.add_argument("--dt", type=float, default=None, help="override solver.dt (rk4, scan)")
-    sim.add_argument("--rtol", type=float, default=None, help="override solver.rtol (dopri5)")
-    sim.add_argument("--atol", type=float, default=None, help="override solver.atol (dopri5)")
-    sim.add_argument("--quiet", action="store_true", help="print nothing on success")
-    swp = sub.add_parser("sweep", help="run a sweep file (bifurcation or timing) into a netCDF dataset")
+    sim.add_argument("-o", "--output", default=None,
+                     help="netCDF file to write (default: none, print the table only)")
+    sim.add_argument("--t-end", type=float, default=None, metavar="T",
+                     help="simulated time, overrides solver.t_end (> 0)")
+    sim.add_argument("--method", default=None,
+                     help=f"overrides solver.method: one of {', '.join(METHODS)} (exact: closed "
+                     "form between events; dopri5 is scipy's RK45 / MATLAB's ode45)")
+    sim.add_argument("--dt", type=float, default=None,
+                     help="time step for rk4 and scan, overrides solver.dt (> 0)")
+    sim.add_argument("--rtol", type=float, default=None,
+                     help="relative tolerance of dopri5, overrides solver.rtol (scene default 1e-6)")
+    sim.add_argument("--atol", type=float, default=None,
+                     help="absolute tolerance of dopri5, overrides solver.atol (scene default 1e-9)")
+    sim.add_argument("--quiet", action="store_true",
+                     help="print nothing unless the run fails")
+    swp = sub.add_parser("sweep", help="run a sweep file (bifurcation or timing) into a netCDF dataset",
+                         description="Run a sweep file: a bifurcation diagram over one or two "
+                         "scene parameters, or a timing study of laws, methods and modes.")
     swp.add_argument("sweep", help="sweep file (TOML)")
-    swp.add_argument("-o", "--output", required=True, help="output netCDF file")
-    swp.add_argument("--jobs", type=_positive_int, default=None,
+    swp.add_argument("-o", "--output", required=True, help="netCDF file to write")
+    swp.add_argument("--jobs", type=_positive_int, default=None, metavar="N",
                      help="local worker processes (default 1)")
     swp.add_argument("--resume", action="store_true",
-                     help="reuse the finished chunks checkpointed in OUTPUT.parts")
+                     help="reuse the chunks already finished in OUTPUT.parts/ (after an interrupted run)")
     swp.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                     help="run on an existing Dask cluster (e.g. tcp://host:8786)")
+                     help="run on an existing Dask cluster, e.g. tcp://host:8786")
     swp.add_argument("--dask-local", type=_positive_int, default=None, metavar="N",
                      help="start a local Dask cluster of N worker processes")
     swp.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
-    fig = sub.add_parser("plot", help="draw the figure of a sweep dataset")
-    fig.add_argument("dataset", help="sweep dataset (netCDF) written by 'vibroimpact sweep'")
-    fig.add_argument("-o", "--output", required=True, help="figure file (.png, .pdf, .svg)")
+    fig = sub.add_parser("plot", help="draw the figure of a dataset written by vibroimpact",
+                         description="Draw the figure of a dataset written by vibroimpact.")
+    fig.add_argument("dataset", help="netCDF dataset written by 'vibroimpact sweep'")
+    fig.add_argument("-o", "--output", required=True,
+                     help="figure file: .png, .pdf, .svg or .jpg")
     fig.add_argument("--quiet", action="store_true", help="print nothing on success")
     _add_reproduce_parser(sub)
     _add_convergence_parser(sub)
@@ -78,6 +104,8 @@ def _impact_table(ds, rows=8):
     """A short text table: the first and last impacts."""
     n = ds.sizes["impact"]
     contacts = "contact_duration" in ds      # penalty law: one row per contact
+    if n == 0:
+        return "no contacts" if contacts else "no impacts"
     lines = [f"{'#':>6} {'start' if contacts else 'time':>18} {'v before':>12} {'v after':>12} "
              f"{'energy after':>14}" + (f" {'duration':>11} {'depth':>11}" if contacts else "")]
     shown = list(range(min(n, rows)))
@@ -109,22 +137,38 @@ def _simulate(args):
     for key in ("dt", "rtol", "atol", "method"):      # method last: rk4/scan need dt set
         if getattr(args, key) is not None:
             scene = with_value(scene, f"solver.{key}", getattr(args, key))
-    _check_output_path(args.output)
+    if args.output is not None:
+        _check_output_path(args.output)
     start = time.perf_counter()
     ds = simulate(scene)
     elapsed = time.perf_counter() - start
-    write_netcdf(ds, args.output)
+    if args.output is not None:
+        write_netcdf(ds, args.output)
     if not args.quiet:
-        a = ds.attrs
         print(_impact_table(ds))
-        what = "contacts" if a["law"] == "penalty" else "impacts"
-        print(f"status {a['status']}: {a['impacts_total']} {what} up to t = {a['t_reached']:.6g} "
-              f"({a['law']}, {a['method']}, {int(sum(ds.mode_simulated.values))} of "
-              f"{ds.sizes['mode']} modes simulated) in {elapsed:.3g} s")
-        print(f"energy {a['energy_initial']:.12g} -> {a['energy_final']:.12g}, "
-              f"lost at impacts {a['energy_lost']:.6g}")
-        print(f"wrote {args.output}")
+        print(_run_summary(ds, elapsed))
+        if args.output is not None:
+            print(f"wrote {args.output}")
+    if ds.attrs["status"] != "ok":
+        print(f"vibroimpact: run ended with status {ds.attrs['status']} at t = "
+              f"{ds.attrs['t_reached']:.6g}: {ds.attrs['status_message']}", file=sys.stderr)
+        return EXIT_RUN_FAILED
     return 0
+
+
+def _run_summary(ds, elapsed) -> str:
+    """Status, impacts and the energy budget of one run, in two lines."""
+    a = ds.attrs
+    what = "contacts" if a["law"] == "penalty" else "impacts"
+    first = (f"status {a['status']}: {a['impacts_total']} {what} up to t = {a['t_reached']:.6g} "
+             f"({a['law']}, {a['method']}, {int(sum(ds.mode_simulated.values))} of "
+             f"{ds.sizes['mode']} modes simulated) in {elapsed:.3g} s")
+    losses = [f"lost at {what} {a['energy_lost_impacts']:.6g}"]
+    if a["beam_damping"] > 0:
+        losses.append(f"to damping {a['energy_lost_damping']:.6g}")
+    if a["forcing_amplitude"] != 0:
+        losses.append(f"work of the force {a['work_force']:.6g}")
+    return f"{first}\nenergy {a['energy_initial']:.12g} -> {a['energy_final']:.12g}; " + ", ".join(losses)
 
 
 def _sweep(args):
@@ -155,7 +199,7 @@ def _sweep(args):
     if not args.quiet:
         a = ds.attrs
         if a["kind"] == "timing":
-            print(f"timing sweep: {ds.sizes['law']} laws x {ds.sizes['method']} methods x "
+            print(f"timing sweep: {ds.sizes['law']} laws x {ds.sizes['solver']} methods x "
                   f"{ds.sizes['modes']} mode counts x {a['repeats']} repeats in {elapsed:.3g} s"
                   + (f" (skipped: {a['skipped']})" if a["skipped"] else ""))
         else:
@@ -184,7 +228,8 @@ def _plot(args):
 
 
 def _add_reproduce_parser(sub):
-    rep = sub.add_parser("reproduce", help="regenerate the seed paper's Figs. 4-13 (datasets and PNGs)")
+    rep = sub.add_parser("reproduce", help="regenerate Figs. 4-13 of Vyasarayani et al. (2009): "
+                         "datasets and PNGs")
     rep.add_argument("figures", nargs="*", metavar="FIGURE",
                      help="fig4 ... fig13 (default: all)")
     rep.add_argument("-o", "--output", required=True, metavar="DIR",

@@ -238,6 +238,18 @@ def _flag(field_name: str, value: Any) -> bool:
     return bool(value)
 
 
+ALIASES = {
+    "rk45": ("dopri5", "scipy's RK45 is the Dormand-Prince 5(4) pair, here 'dopri5'"),
+    "ode45": ("dopri5", "MATLAB's ode45 is the Dormand-Prince 5(4) pair, here 'dopri5'"),
+    "dop853": ("dopri5", "the adaptive Dormand-Prince method here is the 5(4) pair, 'dopri5'"),
+    "closed-form": ("exact", "the closed-form solution between events is 'exact'"),
+    "analytic": ("exact", "the closed-form solution between events is 'exact'"),
+    "restitution": ("impulse", "the coefficient-of-restitution law is 'impulse'"),
+    "spring": ("penalty", "the contact spring is 'penalty'"),
+}
+"""Names a user from MATLAB, scipy or the literature may try -> (ours, why)."""
+
+
 def _choice(field_name: str, value: Any, allowed: tuple[str, ...]) -> str:
     """Validate a name from ``allowed``; an unknown name gets a did-you-mean suggestion."""
     kind = field_name.rsplit(".", 1)[-1]
@@ -245,6 +257,9 @@ def _choice(field_name: str, value: Any, allowed: tuple[str, ...]) -> str:
     if not isinstance(value, str):
         raise _fail(field_name, value, f"must be a string {listing}")
     if value not in allowed:
+        hint = ALIASES.get(value.lower())
+        if hint is not None and hint[0] in allowed:
+            raise _fail(field_name, value, f"unknown {kind}; {hint[1]} {listing}")
         raise _fail(field_name, value, f"unknown {kind}{_suggest(value, allowed)} {listing}")
     return value
 
@@ -417,8 +432,8 @@ class Solver:
         _check(self, "atol", _number, lo=0.0, lo_open=True)
         _check(self, "max_step", _optional_number, lo=0.0, lo_open=True)
         if self.method in ("rk4", "scan") and self.dt is None:
-            raise _fail("solver.dt", self.dt, f"is required by solver.method = "
-                        f"\"{self.method}\" (its fixed step); set solver.dt > 0")
+            raise ValueError(f"solver.dt is not set: solver.method = \"{self.method}\" needs "
+                             "it (its fixed step); set solver.dt > 0")
 
 
 @dataclass(frozen=True)
@@ -650,6 +665,10 @@ def _read_toml(path: str | os.PathLike[str], what: str = "scene") -> tuple[str, 
 def load_scene(path: str | os.PathLike[str]) -> Scene:
     """Read a TOML scene file; any problem is a ``ValueError`` starting with the file name."""
     _, data = _read_toml(path, "scene")
+    if isinstance(data.get("sweep"), Mapping) or "kind" in data:
+        raise ValueError(f"{os.fspath(path)}: is a sweep file (it has a [sweep] table), not a "
+                         "scene: run it with 'vibroimpact sweep FILE -o OUT.nc' "
+                         "(vibroimpact.load_sweep from Python)")
     return scene_from_dict(data, source=os.fspath(path))
 
 

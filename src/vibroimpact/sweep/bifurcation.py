@@ -91,7 +91,8 @@ def _check_points(spec: BifurcationSpec, table: Mapping) -> None:
             try:
                 with_value(spec.base, axis.path, v)
             except ValueError as err:
-                label = f"{where}.values[{i}]" if given else f"{where}.start/stop/num (value {i})"
+                label = (f"{where}.values[{i}]" if given else
+                         f"{where}.start/stop/num (its value number {i + 1} of {len(axis.values)})")
                 raise ValueError(f"{label}: {err}") from None
     _, n1, n2 = spec.shape
     for j in range(n2):
