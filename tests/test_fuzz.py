@@ -639,8 +639,11 @@ def check_cli(argv, d, before, expect_ok=None):
     code, out, err, caught = run_cli(argv)
     note(f"cli {argv[0]}: code {code}, stderr {err!r}")
     event(f"cli {argv[0]}: exit {code}")
-    assert code in (0, 2), (code, err)
+    assert code in (0, 1, 2), (code, err)
     assert "Traceback" not in err and "Traceback" not in out
+    if code == 1:            # the run was written but ended with a status other than ok
+        assert argv[0] == "simulate", (code, err)
+        assert err.startswith("vibroimpact: run ended with status ") and "status ok" not in err
     after = set(os.listdir(d))
     output = argv[argv.index("-o") + 1]
     if code == 2:
@@ -654,7 +657,7 @@ def check_cli(argv, d, before, expect_ok=None):
         assert not new, f"temp or checkpoint files left behind: {sorted(new)}"
         assert not os.path.exists(output + ".parts")
     if expect_ok is not None:
-        assert (code == 0) == expect_ok, (code, err)
+        assert (code != 2) == expect_ok, (code, err)
     return code, err
 
 

@@ -256,7 +256,7 @@ BAD_VALUES = [
     ("forcing.x", 1.2, ["forcing.x = 1.2: must be a number in (0, 1)"]),
     ("forcing.omega", -1.0, ["forcing.omega = -1.0: must be a finite number >= 0"]),
     ("forcing.omega", "fast", ["forcing.omega = 'fast': must be a finite number >= 0"]),
-    ("forcing.omega", None, ["forcing.omega = None: must be a finite number"]),
+    ("forcing.omega", None, ["forcing.omega is not set: must be a finite number"]),
     ("initial.displacement", [0.1, "a"], ["initial.displacement[1] = 'a': must be a finite"]),
     ("initial.displacement", "0.1", ["initial.displacement = '0.1': must be a list of numbers"]),
     ("initial.velocity", [math.inf], ["initial.velocity[0] = inf: must be a finite number"]),

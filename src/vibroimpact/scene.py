@@ -132,7 +132,10 @@ def _name(key: Any) -> str:
 
 
 def _fail(field_name: str, value: Any, rule: str) -> ValueError:
-    """Build the standard error ``<field> = <value>: <rule>``."""
+    """Build the standard error ``<field> = <value>: <rule>`` (``<field> is not set: <rule>``
+    for an absent value, never a Python ``None``)."""
+    if value is None:
+        return ValueError(f"{field_name} is not set: {rule}")
     return ValueError(f"{field_name} = {_show(value)}: {rule}")
 
 
@@ -432,8 +435,8 @@ class Solver:
         _check(self, "atol", _number, lo=0.0, lo_open=True)
         _check(self, "max_step", _optional_number, lo=0.0, lo_open=True)
         if self.method in ("rk4", "scan") and self.dt is None:
-            raise ValueError(f"solver.dt is not set: solver.method = \"{self.method}\" needs "
-                             "it (its fixed step); set solver.dt > 0")
+            raise _fail("solver.dt", None, f"solver.method = \"{self.method}\" needs it (its "
+                        "fixed step); set solver.dt > 0")
 
 
 @dataclass(frozen=True)
