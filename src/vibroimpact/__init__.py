@@ -7,7 +7,8 @@ from .scene import Scene, load_scene  # noqa: E402
 from .engine import simulate  # noqa: E402
 from .analysis import displacement_field, impact_map, open_results, orbit_labels  # noqa: E402
 from .convergence import run_convergence  # noqa: E402
+from .units import to_si  # noqa: E402
 
 __all__ = ["Scene", "load_scene", "simulate", "__version__"]
 __all__ += ["open_results", "orbit_labels", "impact_map", "displacement_field"]
-__all__ += ["run_convergence"]
+__all__ += ["run_convergence", "to_si"]

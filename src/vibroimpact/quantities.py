@@ -39,6 +39,7 @@ SCALES = {
     "stiffness": ("N m-1", "K = K^ EI / L^3 (a linear point spring; force K delta^n has "
                             "K = K^ EI d^(1-n) / L^3 in N m-n)"),
     "contact_damping": ("s m-1", "c = c^ T / d (Hunt-Crossley: force K delta^n (1 + c v))"),
+    "impulse": ("N s", "P = P^ EI d T / L^3 (force times time)"),
     "energy": ("J", "E = E^ EI d^2 / L^3"),
 }
 """Scale kind -> (SI units, how the dimensionless value is converted)."""
@@ -46,7 +47,10 @@ SCALES = {
 DIMENSIONLESS_NOTE = (
     "dimensionless model (seed paper Eq. 3-4): x in units of the beam length L, deflection w in "
     "units of the gap d to the stop, time in units of T = sqrt(rho A L^4 / EI) (so omega_1 = "
-    "pi^2), forces in EI d / L^3, energy in EI d^2 / L^3; vibroimpact.to_si converts")
+    "pi^2, frequencies in 1/T, velocities in d/T), modal coordinates eta_j in units of d "
+    "(the shapes sqrt(2) sin(j pi x) are dimensionless), forces in EI d / L^3, impulses in "
+    "EI d T / L^3, energy in EI d^2 / L^3; each variable's attribute scale names its kind; "
+    "vibroimpact.to_si converts")
 """The sentence every dataset carries (attribute ``nondimensionalisation``)."""
 
 PARAMETERS = {
