@@ -214,7 +214,8 @@ def test_dataset_contract_names():
                  "min_impact_velocity", "grazing_margin", "method", "status", "vibroimpact_version",
                  "forcing_omega", "obstacle_restitution", "beam_modes", "solver_t_end"]:
         assert name in ds.attrs, name
-    assert ds.attrs["dropped_modes"] == "2, 4"
+    np.testing.assert_array_equal(ds.attrs["dropped_modes"], [2, 4])
+    assert ds.attrs["dropped_modes"].dtype.kind == "i"
 
 
 def test_overrides_are_validated():
