@@ -78,11 +78,16 @@ reference (NaN unless both runs reached t_end with status ok):
 - ``error``: max |w(x_i, t) - w_exact(x_i, t)| over the ``error_samples`` times;
 - ``impact_time_error``: for each exact impact the distance to the nearest impact of the case,
   max over the exact impacts (inf if the case has none and exact has some);
-- ``missed_impacts``: exact impact count minus the case's (negative: extra impacts);
+- ``missed_impacts``: exact impacts with no matching impact of the case, ``extra_impacts``:
+  impacts of the case with no matching exact impact (matched: mutual nearest in time);
 - ``state_error``: max over matched impacts (mutual nearest in time) of |v+ - v+_exact|
   divided by max |v-_exact| over the exact impacts;
 - ``energy_error``: |E_final - E_final_exact| / max(E_initial, E_final_exact), where E is the
-  modal energy plus the penalty spring's stored energy at t_end.
+  modal energy plus the penalty spring's stored energy at t_end;
+- ``error_floor``, ``impact_time_error_floor``, ``state_error_floor``, ``energy_error_floor``
+  (dims law, modes): the same measures of exact against itself started from an initial state
+  perturbed by a few ulps (``sweep.cases.FLOOR_NOTE``; max over two perturbations, untimed):
+  below them a method's error cannot be measured on that scene.
 
 Wall times are measured inside the worker; with ``--jobs 2`` on two cores the runs compete
 with each other, so use ``--jobs 1`` for timings you report.

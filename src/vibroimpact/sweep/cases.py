@@ -21,34 +21,44 @@ IMPACT_TIME = IMPACT_COLUMNS["impact_time"]
 VELOCITY_BEFORE = IMPACT_COLUMNS["velocity_before"]
 VELOCITY_AFTER = IMPACT_COLUMNS["velocity_after"]
 COUNTS = ("impacts", "steps", "rejected_steps")
-ERRORS = ("error", "impact_time_error", "missed_impacts", "state_error", "energy_error")
+ERRORS = ("error", "impact_time_error", "missed_impacts", "extra_impacts", "state_error",
+          "energy_error")
+FLOORS = {"error_floor": "error", "impact_time_error_floor": "impact_time_error",
+          "state_error_floor": "state_error", "energy_error_floor": "energy_error"}
+"""Each error floor and the error measure it is of."""
+FLOOR_ULPS = (1.0, -2.0)
+FLOOR_NOTE = ("eta_j(0) + k eps max(|eta_j(0)|, 1) and eta_j'(0) (1 + k eps) for the simulated "
+              f"modes, k in {FLOOR_ULPS}, eps = 2^-52")
+"""The perturbed initial states of the error floor (additive on the displacements, so a beam
+starting at rest is perturbed too)."""
 
 
-def impact_errors(ref: np.ndarray, got: np.ndarray) -> tuple[float, float, float]:
-    """(impact_time_error, missed_impacts, state_error) of impacts ``got`` against ``ref``
-    (rows of IMPACT_FIELDS: time, v-, v+, ...; times increasing).
+def impact_errors(ref: np.ndarray, got: np.ndarray) -> tuple[float, float, float, float]:
+    """(impact_time_error, missed_impacts, extra_impacts, state_error) of impacts ``got``
+    against ``ref`` (rows of IMPACT_FIELDS: time, v-, v+, ...; times increasing).
 
-    impact_time_error: max over the reference impacts of the distance to the nearest impact
-    in ``got`` (0 without reference impacts, inf if ``got`` has none).  missed_impacts:
-    len(ref) - len(got).  state_error: max over matched pairs -- mutual nearest neighbours
-    in time -- of |v+ - v+_ref| / max |v-_ref| (NaN without a pair or with max |v-_ref| = 0).
+    Impacts are matched as mutual nearest neighbours in time.  impact_time_error: max over
+    the reference impacts of the distance to the nearest impact in ``got`` (0 without
+    reference impacts, inf if ``got`` has none).  missed_impacts: reference impacts without a
+    match; extra_impacts: impacts of ``got`` without one.  state_error: max over the matched
+    pairs of |v+ - v+_ref| / max |v-_ref| (NaN without a pair or with max |v-_ref| = 0).
     """
     t_ref = np.asarray(ref[:, IMPACT_TIME], dtype=np.float64)
     t_got = np.asarray(got[:, IMPACT_TIME], dtype=np.float64)
-    missed = float(t_ref.size - t_got.size)
-    if t_ref.size == 0:
-        return 0.0, missed, math.nan
-    if t_got.size == 0:
-        return math.inf, missed, math.nan
+    if t_ref.size == 0 or t_got.size == 0:
+        time_error = 0.0 if t_ref.size == 0 else math.inf
+        return time_error, float(t_ref.size), float(t_got.size), math.nan
     near = _nearest(t_ref, t_got)
     time_error = float(np.max(np.abs(t_got[near] - t_ref)))
     back = _nearest(t_got, t_ref)
     mutual = back[near] == np.arange(t_ref.size)
+    matched = int(np.count_nonzero(mutual))
+    missed, extra = float(t_ref.size - matched), float(t_got.size - matched)
     scale = float(np.max(np.abs(ref[:, VELOCITY_BEFORE])))
-    if not np.any(mutual) or scale == 0.0:
-        return time_error, missed, math.nan
+    if matched == 0 or scale == 0.0:
+        return time_error, missed, extra, math.nan
     dv = np.abs(got[near[mutual], VELOCITY_AFTER] - ref[mutual, VELOCITY_AFTER])
-    return time_error, missed, float(np.max(dv)) / scale
+    return time_error, missed, extra, float(np.max(dv)) / scale
 
 
 def _nearest(a, b):
@@ -82,6 +92,12 @@ def _point(spec: TimingSpec, law: str, m: int) -> dict:
     row.update({k: np.full((nm, ns), np.nan) for k in ERRORS})
     messages = np.full((nm, ns), "", dtype=object)
     ref, ref_note, times = _reference(spec, law, m)
+    try:
+        row.update(error_floors(ref, times))
+    except Exception as exc:   # one bad floor never stops the sweep
+        row.update({name: math.nan for name in FLOORS})
+        ref_note = f"{ref_note}; " if ref_note else ""
+        ref_note += f"error floor: {type(exc).__name__}: {exc}"
     for c, method in enumerate(methods):
         for r in range(spec.method_settings(method).rungs):
             message = ""
@@ -135,20 +151,53 @@ def _case(spec: TimingSpec, scene: Scene, ref, times, row: dict, c: int, r: int)
     if res.status != st.OK:
         message = st.MESSAGES.get(res.status, "")
     if ref is not None and _finished(res, scene.solver.t_end):
-        _, ref_res, w_ref, e_ref, e_init = ref
-        row["error"][c, r] = float(np.max(np.abs(w - w_ref)))
-        (row["impact_time_error"][c, r], row["missed_impacts"][c, r],
-         row["state_error"][c, r]) = impact_errors(ref_res.impacts, res.impacts)
-        e = _final_energy(model or prepare(scene), res)
-        denom = max(e_init, e_ref)
-        diff = abs(e - e_ref)
-        row["energy_error"][c, r] = (diff / denom if denom > 0.0
-                                     else (0.0 if diff == 0.0 else math.inf))
+        errors = _errors(ref, model or prepare(scene), res, w)
+        for name in ERRORS:
+            row[name][c, r] = errors[name]
     for k in range(spec.repeats):
         t0 = time.perf_counter()
         run_model(prepare(scene), scene, scene.solver.t_end, energy_audit=False)
         row["wall_time"][c, r, k] = time.perf_counter() - t0
     return message
+
+
+def _errors(ref, model, res, w) -> dict:
+    """Every error measure of one finished run (its model, result, w at x_i at the sample
+    times) against the reference."""
+    _, ref_res, w_ref, e_ref, e_init = ref
+    out = {"error": float(np.max(np.abs(w - w_ref)))}
+    (out["impact_time_error"], out["missed_impacts"], out["extra_impacts"],
+     out["state_error"]) = impact_errors(ref_res.impacts, res.impacts)
+    diff = abs(_final_energy(model, res) - e_ref)
+    denom = max(e_init, e_ref)
+    out["energy_error"] = diff / denom if denom > 0.0 else (0.0 if diff == 0.0 else math.inf)
+    return out
+
+
+def error_floors(ref, times) -> dict:
+    """The error floor of one (law, modes): each error measure of exact against itself
+    started from the initial state perturbed by a few ulps (FLOOR_NOTE), max over the
+    perturbations; NaN without a reference or if a perturbed run did not finish.  Not timed.
+    """
+    if ref is None:
+        return {name: math.nan for name in FLOORS}
+    scene = ref[0]
+    model = prepare(scene)
+    act = model.active
+    found = {name: [] for name in FLOORS}
+    for k in FLOOR_ULPS:
+        eta, deta = model.eta0.copy(), model.deta0.copy()
+        step = k * np.finfo(np.float64).eps
+        eta[act] += step * np.maximum(np.abs(eta[act]), 1.0)
+        deta[act] *= 1.0 + step
+        res = run_model(model, scene, scene.solver.t_end, eta=eta, deta=deta,
+                        sample_times=times, energy_audit=False)
+        if not _finished(res, scene.solver.t_end):
+            return {name: math.nan for name in FLOORS}
+        errors = _errors(ref, model, res, res.samples[:, :act.size] @ model.phi_impact)
+        for name, measure in FLOORS.items():
+            found[name].append(errors[measure])
+    return {name: float(np.max(values)) for name, values in found.items()}
 
 
 def _stop_history(scene: Scene, times: np.ndarray):

@@ -9,36 +9,38 @@ import warnings
 import numpy as np
 import xarray as xr
 
-from .._version import __version__
+from ..engine.dataset import file_attributes, scene_attributes
+from ..io import DIMENSIONLESS, cf_flags, cf_label, write_netcdf
 from ..io import cf_variable as _var
-from ..io import write_netcdf
 from ..kernels import status as st
-from ..scene import scene_to_toml
+from ..quantities import parameter
 from .bifurcation import BifurcationSpec
+from .cases import FLOOR_NOTE, FLOORS
 from .checkpoints import sweep_fingerprint
 from .spec import STATUS_NAMES, SweepSpec
 from .timing import NO_SETTING, TIMING_STATUS_NAMES, TimingSpec
 
-TIMING_VARIABLES = {
+MATCHING = "matched impacts: mutual nearest neighbours in time"
+TIMING_VARIABLES = {       # name: (long_name, comment, scale kind or None)
     "impacts": ("impacts in the run (impacts_total of the warm-up run)",
-                "-1: no such case (beyond the method's ladder) or the run raised"),
+                "-1: no such case (beyond the method's ladder) or the run raised", None),
     "steps": ("steps of the run (certified steps for exact/scan, accepted steps for rk4/dopri5)",
-              "-1: no such case or the run raised"),
+              "-1: no such case or the run raised", None),
     "rejected_steps": ("steps rejected by the dopri5 error control (0 for other methods)",
-                       "-1: no such case or the run raised"),
+                       "-1: no such case or the run raised", None),
     "error": ("max |w(x_i, t) - w_exact(x_i, t)| against the exact method (same law and modes)",
-              "over {samples} evenly spaced times in [0, t_end]"),
+              "over {samples} evenly spaced times in [0, t_end]", "displacement"),
     "impact_time_error": ("max over the exact impacts of the distance to the nearest impact of "
                           "the case", "inf: the case found no impact and exact found some; "
-                          "penalty law: contact start times"),
-    "missed_impacts": ("exact impact count minus the case's impact count",
-                       "> 0: impacts the method missed (e.g. scan stepping over a grazing "
-                       "impact); < 0: extra impacts"),
+                          "penalty law: contact start times", "time"),
+    "missed_impacts": ("exact impacts with no matching impact of the case",
+                       f"{MATCHING}; e.g. scan stepping over a grazing impact", None),
+    "extra_impacts": ("impacts of the case with no matching exact impact", MATCHING, None),
     "state_error": ("max over matched impacts of |v+ - v+_exact| / max |v-_exact|",
                     "v-/v+: velocity at x_i before/after the impact (penalty: contact entry/exit); "
-                    "matched impacts: mutual nearest neighbours in time; NaN without a match"),
+                    f"{MATCHING}; NaN without a match", None),
     "energy_error": ("|E_final - E_final_exact| / max(E_initial, E_final_exact)",
-                     "E: modal energy plus the penalty spring's stored energy, at t_end"),
+                     "E: modal energy plus the penalty spring's stored energy, at t_end", None),
 }
 
 
@@ -64,21 +66,38 @@ def _gather(spec: SweepSpec, done: dict) -> dict:
 def _status_var(codes, dims, names_of: dict, long_name: str, meaning) -> xr.Variable:
     """A CF flag variable of status codes; ``meaning(code)`` is its comment entry."""
     names = sorted(names_of)
-    return xr.Variable(dims, np.asarray(codes, dtype=np.int8), {
-        "long_name": long_name,
-        "flag_values": np.array(names, dtype=np.int8),
-        "flag_meanings": " ".join(names_of[c] for c in names),
-        "comment": "; ".join(f"{names_of[c]}: {meaning(c)}" for c in names if c != st.CAPACITY),
-    })
+    return cf_flags(dims, codes, long_name, names_of,
+                    comment="; ".join(f"{names_of[c]}: {meaning(c)}"
+                                      for c in names if c != st.CAPACITY))
 
 
 def _common_attrs(spec: SweepSpec, title: str) -> dict:
-    return dict(
-        title=title, kind=spec.kind, vibroimpact_version=__version__,
-        sweep_file=os.path.basename(spec.source), sweep_toml=spec.text,
-        scene_toml=scene_to_toml(spec.base), fingerprint=sweep_fingerprint(spec),
-        Conventions="CF-1.8",
-    )
+    """File attributes, then the base scene's values less the swept ones (coordinates)."""
+    source = os.path.basename(spec.source)
+    attrs = file_attributes(title, f"{spec.kind} sweep {source}")
+    attrs.update(scene_attributes(spec.base, leave_out=[a.path for a in spec.axes]))
+    attrs.update(kind=spec.kind, sweep_file=source, sweep_toml=spec.text,
+                 fingerprint=sweep_fingerprint(spec))
+    return attrs
+
+
+def _axis_coords(axis) -> dict:
+    """The coordinate of a swept scene field: its quantity's long_name and scale, the
+    dotted path; a forcing-frequency axis also gets ``omega_ratio`` = Omega / omega_1."""
+    q = parameter(axis.path)
+    if not axis.numeric:
+        return {axis.name: (axis.name, np.array(axis.values, dtype=object),
+                            {"long_name": q.long_name, "scene_path": axis.path})}
+    attrs = {"long_name": q.long_name, "units": DIMENSIONLESS, "scene_path": axis.path}
+    if q.scale != "none":
+        attrs["scale"] = q.scale
+    values = np.array(axis.values)
+    coords = {axis.name: (axis.name, values, attrs)}
+    if axis.path == "forcing.omega":
+        coords[f"{axis.name}_ratio"] = (axis.name, values / np.pi**2, {
+            "long_name": "forcing frequency over the first natural frequency",
+            "units": DIMENSIONLESS, "comment": "Omega / omega_1, omega_1 = pi^2"})
+    return coords
 
 
 # --------------------------------------------------------------------------- bifurcation
@@ -106,12 +125,12 @@ def bifurcation_dataset(spec: BifurcationSpec, done: dict) -> xr.Dataset:
     data = _bifurcation_variables(spec, g, shaped, point_dims)
     coords = {}
     for axis in spec.axes:
-        values = np.array(axis.values, dtype=object if not axis.numeric else None)
-        coords[axis.name] = (axis.name, values, {"long_name": axis.path, "units": "1" if axis.numeric else ""})
+        coords.update(_axis_coords(axis))
     coords["period"] = ("period", np.arange(spec.transient_periods, spec.transient_periods + rec),
                         {"long_name": "forcing period index k of the sample at t = k 2 pi / omega",
-                         "units": "1"})
-    coords["mode"] = ("mode", np.arange(1, g["eta_last"].shape[1] + 1), {"long_name": "mode number j"})
+                         "units": DIMENSIONLESS})
+    coords["mode"] = ("mode", np.arange(1, g["eta_last"].shape[1] + 1),
+                      {"long_name": "mode number j", "units": DIMENSIONLESS})
     if both:
         coords["direction"] = ("direction", np.array(["up", "down"], dtype=object),
                                {"long_name": "continuation direction"})
@@ -134,14 +153,16 @@ def _bifurcation_variables(spec: BifurcationSpec, g: dict, shaped, point_dims) -
     strobe = shaped(g["strobe"], (rec, 2))
     nm = g["eta_last"].shape[1]
     return {
-        "strobe_w": _var(pdims, strobe[..., 0], "displacement w at the stop x_i at forcing phase zero"),
-        "strobe_v": _var(pdims, strobe[..., 1], "velocity dw/dt at the stop x_i at forcing phase zero"),
+        "strobe_w": _var(pdims, strobe[..., 0], "displacement w at the stop x_i at forcing phase zero",
+                         scale="displacement"),
+        "strobe_v": _var(pdims, strobe[..., 1], "velocity dw/dt at the stop x_i at forcing phase zero",
+                         scale="velocity"),
         "impacts": _var(pdims, shaped(g["impacts"], (rec,)),
                         "impacts in the forcing period starting at this sample",
                         comment="NaN: period not completed (the run stopped earlier)"),
         "max_impact_velocity": _var(pdims, shaped(g["max_impact_velocity"], (rec,)),
                                     "largest pre-impact velocity at x_i in the forcing period",
-                                    comment="NaN: no impact in the period, or period not completed"),
+                                    scale="velocity", comment="NaN: no impact in the period, or period not completed"),
         "orbit_period": _var(point_dims, shaped(g["orbit_period"]).astype(np.int16),
                              "smallest repeating period of the stroboscopic modal state, in forcing periods",
                              comment=f"0: none up to min(max_period, record_periods // 2) = "
@@ -151,26 +172,26 @@ def _bifurcation_variables(spec: BifurcationSpec, g: dict, shaped, point_dims) -
         "orbit_impacts": _var(point_dims, shaped(g["orbit_impacts"]).astype(np.int32),
                               "impacts per orbit period: n of the p/n label",
                               comment="-1 where orbit_period is 0"),
-        "orbit_label": _var(point_dims, shaped(np.array(
+        "orbit_label": cf_label(point_dims, shaped(np.array(
             [f"{p}/{n}" if p else "" for p, n in zip(g["orbit_period"], g["orbit_impacts"])],
-            dtype=object)), "p/n: n impacts per p forcing periods (\"\" if no orbit)", units=""),
+            dtype=object)), "p/n: n impacts per p forcing periods (\"\" if no orbit)"),
         "status": _status_var(shaped(g["status"]), point_dims, STATUS_NAMES, "simulation status",
                               lambda c: st.MESSAGES.get(c, "the point raised an exception (see message)")),
-        "message": _var(point_dims, shaped(np.asarray(g["message"], dtype=object)),
-                        "status message or error of the point", units=""),
+        "message": cf_label(point_dims, shaped(np.asarray(g["message"], dtype=object)),
+                            "status message or error of the point"),
         "wall_time": _var(point_dims, shaped(g["wall_time"]), "wall-clock time of the point", "s"),
         "periods_reached": _var(point_dims, shaped(g["periods_reached"]),
                                 "forcing periods simulated (t_reached * omega / 2 pi)"),
         "impacts_total": _var(point_dims, shaped(g["impacts_total"]).astype(np.int64),
                               "impacts in the whole run, transient included"),
         "eta_last": _var(mdims, shaped(g["eta_last"], (nm,)),
-                         "modal displacement at the last stroboscopic sample"),
+                         "modal displacement at the last stroboscopic sample", scale="displacement"),
         "eta_dot_last": _var(mdims, shaped(g["eta_dot_last"], (nm,)),
-                             "modal velocity at the last stroboscopic sample"),
+                             "modal velocity at the last stroboscopic sample", scale="velocity"),
         "eta_final": _var(mdims, shaped(g["eta_final"], (nm,)),
-                          "modal displacement at the end of the run (t_reached)"),
+                          "modal displacement at the end of the run (t_reached)", scale="displacement"),
         "eta_dot_final": _var(mdims, shaped(g["eta_dot_final"], (nm,)),
-                              "modal velocity at the end of the run (t_reached)"),
+                              "modal velocity at the end of the run (t_reached)", scale="velocity"),
     }
 
 
@@ -202,26 +223,33 @@ def timing_dataset(spec: TimingSpec, done: dict) -> xr.Dataset:
                           "warm, no samples, no energy audit", "s"),
         "wall_time_median": _var(dims, median, "median wall-clock time over the repeats", "s"),
     }
-    for name, (long_name, comment) in TIMING_VARIABLES.items():
+    for name, (long_name, comment, scale) in TIMING_VARIABLES.items():
         values = shaped(g[name])
         comment = comment.format(samples=spec.error_samples)
         if values.dtype.kind == "f":
             comment = f"{comment}; {nan_note}"
-        data[name] = _var(dims, values, long_name, comment=comment)
+        data[name] = _var(dims, values, long_name, scale=scale, comment=comment)
+    data.update(_floor_variables(spec, g, nl, nk))
     data["status"] = _status_var(
         shaped(g["status"]), dims, TIMING_STATUS_NAMES, "simulation status of the case",
         lambda c: ("the method's ladder has no rung here (no such case)" if c == NO_SETTING
                    else st.MESSAGES.get(c, "the case raised an exception (see message)")))
-    data["message"] = _var(dims, shaped(np.asarray(g["message"], dtype=object)),
-                           "status message of the case", units="")
+    data["message"] = cf_label(dims, shaped(np.asarray(g["message"], dtype=object)),
+                               "status message of the case")
     data.update(_settings_variables(spec))
     coords = {
-        "law": ("law", np.array(laws, dtype=object), {"long_name": "obstacle.law"}),
-        "solver": ("solver", np.array(methods, dtype=object), {"long_name": "solver method (solver.method)"}),
-        "modes": ("modes", np.array(modes, dtype=np.int64), {"long_name": "beam.modes"}),
+        "law": ("law", np.array(laws, dtype=object),
+                {"long_name": "contact law", "scene_path": "obstacle.law"}),
+        "solver": ("solver", np.array(methods, dtype=object),
+                   {"long_name": "solver method", "scene_path": "solver.method"}),
+        "modes": ("modes", np.array(modes, dtype=np.int64),
+                  {"long_name": parameter("beam.modes").long_name, "units": DIMENSIONLESS,
+                   "scene_path": "beam.modes"}),
         "setting": ("setting", np.arange(ns), {"long_name": "rung of the method's settings "
-                                               "ladder (sweep.settings; 0 = its first value)"}),
-        "repeat": ("repeat", np.arange(spec.repeats), {"long_name": "timed repetition"}),
+                                               "ladder (sweep.settings; 0 = its first value)",
+                                               "units": DIMENSIONLESS}),
+        "repeat": ("repeat", np.arange(spec.repeats), {"long_name": "timed repetition",
+                                                       "units": DIMENSIONLESS}),
     }
     attrs = _common_attrs(spec, "vibroimpact timing sweep")
     attrs.update(t_end=spec.base.solver.t_end, repeats=spec.repeats, reference_method="exact",
@@ -229,6 +257,20 @@ def timing_dataset(spec: TimingSpec, done: dict) -> xr.Dataset:
                  settings="; ".join(f"{m}: {spec.method_settings(m).text()}"
                                     for m in methods if m in dict(spec.settings)))
     return xr.Dataset(data, coords=coords, attrs=attrs)
+
+
+def _floor_variables(spec: TimingSpec, g: dict, nl: int, nk: int) -> dict:
+    """Per (law, modes): each error measure of exact against itself from a perturbed start."""
+    out = {}
+    for name, measure in FLOORS.items():
+        long_name, _, scale = TIMING_VARIABLES[measure]
+        out[name] = _var(("law", "modes"), np.asarray(g[name]).reshape(nl, nk),
+                         f"error floor of {measure}: {long_name}, for exact against itself "
+                         "started from an initial state perturbed by a few ulps", scale=scale,
+                         comment=(f"max over the perturbations ({FLOOR_NOTE}); below "
+                                  "this a method's error cannot be measured on this scene; "
+                                  "NaN: the exact reference did not reach t_end with status ok"))
+    return out
 
 
 def _settings_variables(spec: TimingSpec) -> dict:
@@ -246,11 +288,11 @@ def _settings_variables(spec: TimingSpec) -> dict:
             if s.key:
                 value[c, r] = float(s.values[r])
     return {
-        "setting_name": _var(("solver",), key, "solver key of the method's ladder "
-                             "(sweep.settings)", units="", comment="'': no ladder"),
+        "setting_name": cf_label(("solver",), key, "solver key of the method's ladder "
+                                 "(sweep.settings)", comment="'': no ladder"),
         "setting_value": _var(("solver", "setting"), value, "value of the ladder's solver "
                               "key at this rung", comment="NaN: no ladder, or beyond it"),
-        "solver_settings": _var(("solver", "setting"), described, "solver overrides of the "
-                                "case (sweep.settings)", units="",
-                                comment="'': the base scene's solver"),
+        "solver_settings": cf_label(("solver", "setting"), described, "solver overrides of "
+                                    "the case (sweep.settings)",
+                                    comment="'': the base scene's solver"),
     }
