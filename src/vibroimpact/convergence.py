@@ -47,11 +47,10 @@ import numpy as np
 import xarray as xr
 
 from . import modal
-from ._version import __version__
 from .engine import simulate
-from .engine.dataset import scene_attributes
+from .engine.dataset import file_attributes, scene_attributes
+from .io import DIMENSIONLESS, cf_flags, cf_label, write_netcdf
 from .io import cf_variable as var
-from .io import write_netcdf
 from .parallel import one_thread
 from .scene import MAX_MODES, Scene, with_value
 
@@ -66,6 +65,7 @@ MAX_LIST = 2_000
 COMPARED = ("impact_time", "velocity_before", "energy_before", "energy_after", "impulse")
 """The impact variables compared between N, in the columns of each N's ``impacts`` array."""
 TIME, VELOCITY, ENERGY_BEFORE, ENERGY_AFTER, IMPULSE = range(len(COMPARED))
+AGREEMENT = {-1: "not_compared", 0: "disagrees", 1: "agrees"}
 
 
 # --------------------------------------------------------------------------- arguments
@@ -331,24 +331,30 @@ def _dataset(scene: Scene, modes, tol: float, results) -> xr.Dataset:
                              "U = sum_j phi_j(x_i)^2 over the N modes"),
         "modes_simulated": var(("modes",), np.array([r["simulated"] for r in results], dtype=np.int64),
                                "modes actually simulated (the others cannot be excited)"),
-        "status": var(("modes",), np.array([r["status"] for r in results], dtype=object),
-                      "simulation status", units=""),
-        "message": var(("modes",), np.array([r["message"] for r in results], dtype=object),
-                       "status message or error", units=""),
-        "t_reached": var(("modes",), np.array([r["t_reached"] for r in results]), "time reached"),
-        "impact_time": var(mi, imp[:, :, TIME], "time of impact k (impacts matched by order)"),
-        "velocity_before": var(mi, imp[:, :, VELOCITY], "impact velocity at x_i (just before impact k)"),
-        "energy_loss": var(mi, loss, "energy lost at impact k (energy_before - energy_after)"),
-        "impulse": var(mi, imp[:, :, IMPULSE], "impulse of impact k"),
+        "status": cf_label(("modes",), [r["status"] for r in results], "simulation status"),
+        "message": cf_label(("modes",), [r["message"] for r in results], "status message or error"),
+        "t_reached": var(("modes",), np.array([r["t_reached"] for r in results]), "time reached",
+                         scale="time"),
+        "impact_time": var(mi, imp[:, :, TIME], "time of impact k (impacts matched by order)",
+                           scale="time"),
+        "velocity_before": var(mi, imp[:, :, VELOCITY], "impact velocity at x_i (just before impact k)",
+                               scale="velocity"),
+        "energy_loss": var(mi, loss, "energy lost at impact k (energy_before - energy_after)",
+                           scale="energy"),
+        "impulse": var(mi, imp[:, :, IMPULSE], "impulse of impact k", scale="impulse"),
         "energy_loss_mean": var(("modes",), mean_loss,
-                                "mean energy loss per impact over the compared impacts"),
+                                "mean energy loss per impact over the compared impacts",
+                                scale="energy"),
         "strobe_time": var(("modes", "strobe"), strobe[:, :, 0],
-                           "time of the stroboscopic sample" if forced else "time of the final state"),
-        "strobe_w": var(("modes", "strobe"), strobe[:, :, 1], "displacement w at x_i at the sample"),
-        "strobe_v": var(("modes", "strobe"), strobe[:, :, 2], "velocity w_t at x_i at the sample"),
+                           "time of the stroboscopic sample" if forced else "time of the final state",
+                           scale="time"),
+        "strobe_w": var(("modes", "strobe"), strobe[:, :, 1], "displacement w at x_i at the sample",
+                        scale="displacement"),
+        "strobe_v": var(("modes", "strobe"), strobe[:, :, 2], "velocity w_t at x_i at the sample",
+                        scale="velocity"),
         "change_impact_time": var(("modes",), changes["change_impact_time"],
                                   "max |impact time change| from this N to the next",
-                                  comment="absolute; NaN at the last N"),
+                                  scale="time", comment="absolute; NaN at the last N"),
         "change_velocity": var(("modes",), changes["change_velocity"],
                                "max |impact velocity change| to the next N, relative to the largest",
                                comment="NaN at the last N"),
@@ -364,23 +370,26 @@ def _dataset(scene: Scene, modes, tol: float, results) -> xr.Dataset:
         "compared_with": var(("modes",), compared_with.astype(np.int64),
                              "the next N that simulates more modes (what the changes compare with)",
                              comment="-1: no larger model in the range"),
-        "agrees_with_next": var(("modes",), agree,
-                                "1 if this N and compared_with agree within tol, 0 if not",
-                                comment="both ok, same impact count, every change <= tol; "
-                                        "-1: no larger model to compare with"),
+        "agrees_with_next": cf_flags(("modes",), agree,
+                                     "whether this N and compared_with agree within tol", AGREEMENT,
+                                     comment="agrees: both ok, same impact count, every change "
+                                             "<= tol; not_compared: no larger model to compare with"),
     }
     coords = {
-        "modes": ("modes", np.array(modes, dtype=np.int64), {"long_name": "beam.modes N"}),
-        "impact": ("impact", np.arange(1, k + 1), {"long_name": "impact number (matched by order)"}),
+        "modes": ("modes", np.array(modes, dtype=np.int64),
+                  {"long_name": "number of retained modes", "units": DIMENSIONLESS,
+                   "scene_path": "beam.modes"}),
+        "impact": ("impact", np.arange(1, k + 1), {"long_name": "impact number (matched by order)",
+                                                   "units": DIMENSIONLESS}),
         "strobe": ("strobe", np.arange(1, ns + 1),
                    {"long_name": ("stroboscopic sample m, t = m 2 pi / Omega" if forced
-                                  else "final state")}),
+                                  else "final state"), "units": DIMENSIONLESS}),
     }
-    attrs = {key: val for key, val in scene_attributes(scene).items()
-             if key not in ("beam_modes", "output_sample_dt")}
+    attrs = file_attributes("vibroimpact modal convergence",
+                            f"convergence over modes {_modes_text(modes)}")
+    attrs.update(scene_attributes(scene, leave_out=("beam.modes", "output.sample_dt")))
     attrs.update(
-        title="vibroimpact modal convergence", kind="convergence", Conventions="CF-1.8",
-        vibroimpact_version=__version__, modes_tested=_modes_text(modes), tol=tol,
+        kind="convergence", modes_tested=_modes_text(modes), tol=tol,
         t_end=float(scene.solver.t_end), method="exact", forced=int(forced),
         compared_impacts=k, suggested_modes=int(suggested), converged=int(suggested > 0),
         criterion=("each N is compared with the next N that simulates more modes (compared_with); "
