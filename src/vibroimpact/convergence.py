@@ -130,10 +130,7 @@ def validate_tol(tol) -> float:
 
 def convergence_scenes(scene: Scene, modes, t_end: float | None = None) -> list[Scene]:
     """One validated scene per N (method exact, t_end overridden); errors name N."""
-    if t_end is not None:
-        scene = with_value(scene, "solver.t_end", t_end)
-    if scene.solver.method != "exact":
-        scene = with_value(scene, "solver.method", "exact")
+    scene = _study_scene(scene, t_end)
     out = []
     for n in modes:
         try:
@@ -143,6 +140,15 @@ def convergence_scenes(scene: Scene, modes, t_end: float | None = None) -> list[
             raise ValueError(f"--modes: with beam.modes = {n}: {err}") from None
         out.append(s)
     return out
+
+
+def _study_scene(scene: Scene, t_end: float | None) -> Scene:
+    """The scene every N derives from: method exact, t_end overridden."""
+    if t_end is not None:
+        scene = with_value(scene, "solver.t_end", t_end)
+    if scene.solver.method != "exact":
+        scene = with_value(scene, "solver.method", "exact")
+    return scene
 
 
 def _forced(scene: Scene) -> bool:
@@ -282,7 +288,7 @@ def run_convergence(scene: Scene, modes, *, tol: float = 1e-3, t_end: float | No
         raise ValueError(f"--jobs {jobs!r}: must be an integer >= 1")
     scenes = convergence_scenes(scene, modes, t_end)
     results = _run_all(scenes, jobs)
-    return _dataset(scenes[0], modes, tol, results)
+    return _dataset(_study_scene(scene, t_end), modes, tol, results)
 
 
 def _dataset(scene: Scene, modes, tol: float, results) -> xr.Dataset:
