@@ -170,14 +170,15 @@ def test_default_methods_stay_loadable_and_name_what_they_skip():
 def test_impact_errors_match_mutual_nearest_impacts():
     ref = np.array([[1.0, 2.0, -2.0], [2.0, 4.0, -4.0], [3.0, 1.0, -1.0]])
     got = np.array([[1.0 + 1e-9, 2.0, -2.0 + 1e-6], [3.0 - 2e-9, 1.0, -1.0]])    # missed t = 2
-    t_err, missed, s_err = impact_errors(ref, got)
-    assert missed == 1.0
+    t_err, missed, extra, s_err = impact_errors(ref, got)
+    assert (missed, extra) == (1.0, 0.0)
     assert t_err == pytest.approx(1.0 - 2e-9)          # t = 2 is ~1 from its nearest
     assert s_err == pytest.approx(1e-6 / 4.0)          # the pair at t = 2 is not mutual
-    assert impact_errors(ref, got[:0]) == (math.inf, 3.0, pytest.approx(math.nan, nan_ok=True))
-    assert impact_errors(ref[:0], got)[:2] == (0.0, -2.0)
+    assert impact_errors(ref, got[:0]) == (math.inf, 3.0, 0.0,
+                                           pytest.approx(math.nan, nan_ok=True))
+    assert impact_errors(ref[:0], got)[:3] == (0.0, 0.0, 2.0)
     same = impact_errors(ref, ref)
-    assert same == (0.0, 0.0, 0.0)
+    assert same == (0.0, 0.0, 0.0, 0.0)
 
 
 def test_exact_against_itself_and_scan_over_a_grazing_impact(tmp_path):
