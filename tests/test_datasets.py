@@ -264,12 +264,17 @@ def test_to_si_sweeps_and_bad_arguments(files):
     assert timing.impact_time_error.attrs["units"] == "s" and timing.error.attrs["units"] == "m"
     args = dict(length=L, bending_stiffness=EI, mass_per_length=RHO_A, gap=D)
     for name in args:
-        for bad in (0.0, -1.0, math.nan, math.inf, "x"):
+        for bad in (0.0, -1.0, math.nan, math.inf, "x", True):
             with pytest.raises(ValueError, match=f"to_si: {name} = ") as err:
                 vi.to_si(both, **{**args, name: bad})
             assert "\n" not in str(err.value) and "None" not in str(err.value)
     with pytest.raises(ValueError, match="in SI units already"):
         vi.to_si(si, **args)
+    old = both.copy(deep=True)
+    for var in old.variables.values():
+        var.attrs.pop("scale", None)
+    with pytest.raises(ValueError, match="no variable has a scale attribute"):
+        vi.to_si(old, **args)
 
 
 # --------------------------------------------------------------------------- timing

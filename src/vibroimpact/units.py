@@ -58,6 +58,9 @@ def to_si(ds: xr.Dataset, length: float, bending_stiffness: float, mass_per_leng
     factors = si_factors(length, bending_stiffness, mass_per_length, gap)
     if "si_conversion" in ds.attrs:
         raise ValueError("to_si: the dataset is in SI units already (attribute si_conversion)")
+    if not any("scale" in var.attrs for var in ds.variables.values()):
+        raise ValueError("to_si: no variable has a scale attribute (not a dataset written by "
+                         "this version of vibroimpact); nothing to convert")
     out = ds.copy()
     for name, var in ds.variables.items():
         kind = var.attrs.get("scale")
@@ -83,6 +86,9 @@ def to_si(ds: xr.Dataset, length: float, bending_stiffness: float, mass_per_leng
 
 
 def _positive(name: str, value) -> float:
+    if isinstance(value, bool):
+        raise ValueError(f"to_si: {name} = {value!r} is not a number (give a finite value > 0 "
+                         "in SI units)")
     try:
         v = float(value)
     except (TypeError, ValueError):
