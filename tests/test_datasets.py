@@ -14,7 +14,6 @@ import xarray as xr
 
 import vibroimpact as vi
 from vibroimpact.cli import main
-from vibroimpact.convergence import run_convergence
 from vibroimpact.io import read_netcdf
 from vibroimpact.quantities import DIMENSIONLESS_NOTE, SCALES
 from vibroimpact.scene import scene_from_dict
