@@ -1,27 +1,22 @@
 """Figures of the datasets the package writes (matplotlib, Agg; imported only when a figure
 is drawn).  Compute modules return datasets; only this package draws.
 
-:func:`plot_dataset` picks the figure from the dataset's ``kind`` attribute:
+Every figure is drawn for print at a text width of 7 in (fonts >= 8 pt, colour-blind-safe
+colours, legends outside the data), titled with the scene's physical parameters (the swept ones
+left out) and saved with its caption beside it: ``<stem>.txt`` and the image's metadata (PNG/SVG
+``Description``, PDF ``Subject``).  :func:`figure_of` picks the figure from the dataset:
 
-- ``bifurcation``, one parameter: a bifurcation diagram -- every stroboscopic sample
-  ``strobe_w`` against the parameter, coloured by ``orbit_period`` (black: no period found),
-  with the points whose run stopped early (``chatter`` and other non-ok statuses) in grey and
-  marked on the stop line w = 1; with continuation ``both`` the ``up`` (dots) and ``down``
-  (crosses) chains are overlaid.  A second panel shows the largest impact velocity per period.
-  ``forcing.omega`` is shown as omega / omega_1 (omega_1 = pi^2).
-- ``bifurcation`` on a 2-D grid: a map of ``orbit_period`` (grey: run stopped early), one
-  panel per direction.
-- ``timing`` without a settings ladder (``setting`` of length 1): the paper's Fig. 13 --
-  computation time against the number of modes, one line per (law, method), divided by the
-  time of the impulse law with the fewest modes for the fastest method there (the paper's
-  text says only "normalized"; the axis label names the divisor), with the penalty/impulse
-  cost ratio per method (the number the paper quotes: 9x at 9 modes) and the error against
-  the exact method.
-- ``timing`` with a ladder (``setting`` longer than 1): a work-precision diagram for the first
-  law and mode count -- impact_time_error and energy_error against wall_time_median, log-log,
-  one line per method with a marker per rung, exact as a star (zero errors drawn at 1e-17).
-- ``convergence``: :func:`plot_convergence` (energy loss per impact, U and the changes
-  against the number of modes).
+- ``bifurcation``, one parameter: every stroboscopic sample ``strobe_w`` against the parameter
+  (``forcing.omega`` as Ω/ω₁, from the ``omega_ratio`` coordinate where present), the orbit
+  period, and the largest impact velocity per period; with continuation ``both`` the ``up``
+  (filled) and ``down`` (hollow, second hue) chains are overlaid; runs that stopped early are
+  grey with a triangle at the top.  The stop w = 1 is drawn only within the data's range.
+- ``bifurcation`` on a 2-D grid: a map of ``orbit_period`` (grey: run stopped early), one panel
+  per direction.
+- ``timing`` without a settings ladder: the paper's Fig. 13 (see :func:`.timing.fig13`).
+- ``timing`` with a ladder: a work-precision diagram (see :func:`.timing.work_precision`).
+- ``convergence``: :func:`plot_convergence`.
+- a simulation (no ``kind``, an ``impact`` dimension): :func:`.simulation.simulation_figure`.
 """
 
 
@@ -31,32 +26,44 @@ import os
 
 from ..io import read_netcdf
 from .bifurcation import bifurcation_1d, bifurcation_2d
-from .convergence import plot_convergence
-from .figure import pyplot, save_figure
+from .convergence import convergence_figure, plot_convergence
+from .figure import DPI, caption_path, check_dpi, pyplot, save_figure
+from .simulation import is_simulation, simulation_figure
 from .timing import fig13, work_precision
 
-__all__ = ["plot_dataset", "plot_file", "plot_convergence", "pyplot"]
+__all__ = ["plot_dataset", "plot_file", "figure_of", "plot_convergence", "pyplot", "check_dpi",
+           "caption_path", "DPI"]
 
 
-def plot_dataset(ds, path: str | os.PathLike[str], dpi: int = 130) -> str:
-    """Draw the figure for a sweep or convergence dataset into ``path`` (format from its
-    extension)."""
+def figure_of(ds):
+    """(matplotlib Figure, caption) of a sweep, convergence or simulation dataset."""
     kind = ds.attrs.get("kind")
-    if kind == "convergence":
-        return plot_convergence(ds, path, dpi=dpi)
-    if kind not in ("timing", "bifurcation"):
-        raise ValueError(f"kind = {kind!r}: not a vibroimpact sweep dataset "
-                         "(expected the attribute kind = 'bifurcation', 'timing' or 'convergence')")
+    if kind is None and is_simulation(ds):
+        kind = "simulation"
+    if kind not in ("timing", "bifurcation", "convergence", "simulation"):
+        found = f"kind = {kind!r}" if kind is not None else "no 'kind' attribute and no impact dimension"
+        raise ValueError(f"{found}: not a vibroimpact sweep dataset (expected a sweep, convergence "
+                         "or simulation file written by vibroimpact)")
     plt = pyplot()
-    title = f"{ds.attrs.get('title', 'vibroimpact sweep')}: {ds.attrs.get('sweep_file', '')}"
+    if kind == "convergence":
+        return convergence_figure(ds, plt)
+    if kind == "simulation":
+        return simulation_figure(ds, plt)
     if kind == "timing":
         ladder = ds.sizes.get("setting", 1) > 1
-        fig = (work_precision if ladder else fig13)(ds, plt, title)
-    else:
-        fig = (bifurcation_2d if ds.attrs.get("parameter2") else bifurcation_1d)(ds, plt, title)
-    return save_figure(fig, path, dpi)
+        return (work_precision if ladder else fig13)(ds, plt)
+    return (bifurcation_2d if ds.attrs.get("parameter2") else bifurcation_1d)(ds, plt)
 
 
-def plot_file(dataset_path: str | os.PathLike[str], figure_path: str | os.PathLike[str]) -> str:
-    """Read a sweep or convergence netCDF file and draw its figure."""
-    return plot_dataset(read_netcdf(dataset_path), figure_path)
+def plot_dataset(ds, path: str | os.PathLike[str], dpi: int = DPI) -> str:
+    """Draw the figure of a dataset into ``path`` (format from its extension) and its caption
+    into ``<stem>.txt``; returns ``path``."""
+    check_dpi(dpi)
+    fig, caption = figure_of(ds)
+    return save_figure(fig, path, dpi, caption)
+
+
+def plot_file(dataset_path: str | os.PathLike[str], figure_path: str | os.PathLike[str],
+              dpi: int = DPI) -> str:
+    """Read a sweep, convergence or simulation netCDF file and draw its figure."""
+    return plot_dataset(read_netcdf(dataset_path), figure_path, dpi)

@@ -1,141 +1,148 @@
-"""Bifurcation figures: the 1-D diagram (stroboscopic samples against the parameter,
-coloured by orbit period, with the largest impact velocity per period) and the 2-D map of
+"""Bifurcation figures: the 1-D diagram (stroboscopic samples, orbit period and the largest
+impact velocity per period against the parameter, up and down overlaid) and the 2-D map of
 orbit periods."""
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from ..kernels.status import OK
+from ..quantities import DIMENSIONLESS_NOTE
+from .figure import DIRECTIONS, GREY, PALETTE, WIDTH, integer_ticks, stop_line
+from .labels import IMPACT_VELOCITY, STROBE_LABEL, axis_values, scene_title, scene_values
 
-PERIOD_COLOURS = ["#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b",
-                  "#e377c2", "#17becf"]
-"""Colours of orbit periods 1..8; longer periods share the last one."""
-NO_PERIOD = "black"
-STOPPED = "0.6"
-
-
-def _period_colour(p: int) -> str:
-    return NO_PERIOD if p <= 0 else PERIOD_COLOURS[min(p, len(PERIOD_COLOURS)) - 1]
+PERIOD_TOP = 8
+"""Orbit periods from this one up share the top row of the period panel (and colour of the
+map)."""
 
 
-def _period_label(p: int) -> str:
-    if p <= 0:
-        return "no period found"
-    return f"period {p}" if p < len(PERIOD_COLOURS) else f"period >= {len(PERIOD_COLOURS)}"
+def _swept_dim(ds, key="parameter"):
+    path = ds.attrs[key]
+    name = path.rsplit(".", 1)[-1]
+    return (name if name in ds.dims else path.replace(".", "_")), path
 
 
-def _label_order(label: str):
-    if label.startswith("period"):
-        return (0, int("".join(ch for ch in label if ch.isdigit())))
-    return (1, label)
+def _directions(ds):
+    return list(ds["direction"].values) if "direction" in ds.dims else [None]
 
 
-def _x_axis(ds, name: str):
-    path = ds[name].attrs.get("long_name", name)
-    x = np.asarray(ds[name].values)
-    if x.dtype.kind not in "iuf":          # string values (e.g. obstacle.law): positions
-        return np.arange(x.size, dtype=float), f"{path} ({', '.join(map(str, x))})"
-    if path == "forcing.omega":
-        return x / math.pi**2, "forcing frequency  Ω / ω₁   (ω₁ = π²)"
-    return x, path
+def _direction_label(direction, continuation):
+    if direction is None:
+        return {"up": "followed up", "down": "followed down"}.get(continuation, "independent points")
+    return {"up": "followed up (filled)", "down": "followed down (hollow)"}[direction]
 
 
-def bifurcation_1d(ds, plt, title):
-    """Samples and impact velocities against the one parameter (continuation both: up and
-    down overlaid)."""
-    name = ds.attrs["parameter"].rsplit(".", 1)[-1]
-    if name not in ds.dims:
-        name = ds.attrs["parameter"].replace(".", "_")
-    x, xlabel = _x_axis(ds, name)
-    directions = list(ds["direction"].values) if "direction" in ds.dims else [None]
-    markers = {None: ("o", 3.0), "up": ("o", 3.0), "down": ("x", 9.0)}
-    fig, (ax, axv) = plt.subplots(2, 1, figsize=(10, 7.5), sharex=True,
-                                  gridspec_kw={"height_ratios": [3, 1.2]})
-    handles = {}
-    n_rec = ds.sizes["period"]
+def _draw_direction(axes, ds, dim, x, direction):
+    """One direction's samples, periods and impact velocities; returns the stopped mask."""
+    ax, axp, axv = axes
+    sub = ds if direction is None else ds.sel(direction=direction)
+    w = sub["strobe_w"].transpose(dim, "period").values
+    vmax = sub["max_impact_velocity"].transpose(dim, "period").values
+    period = sub["orbit_period"].values.astype(float)
+    stopped = sub["status"].values != OK
+    xs = np.repeat(x[:, None], w.shape[1], axis=1)
+    style = DIRECTIONS[direction]
+    label = _direction_label(direction, str(ds.attrs.get("continuation", "none")))
+    for mask, colour, label in ((~stopped, style["color"], label),
+                                (stopped, GREY, None)):
+        if not np.any(mask):
+            continue
+        kw = dict(style, color=colour, mfc=colour if style["mfc"] != "none" else "none",
+                  ls="", rasterized=True)
+        ax.plot(xs[mask].ravel(), w[mask].ravel(), label=label, **kw)
+        v = vmax[mask].ravel()
+        keep = np.isfinite(v)
+        axv.plot(xs[mask].ravel()[keep], v[keep], **kw)
+        axp.plot(x[mask], np.minimum(period[mask], PERIOD_TOP), **kw)
+    return stopped
+
+
+def bifurcation_1d(ds, plt):
+    """The diagram and its caption.  Up filled, down hollow (two hues); stopped runs grey and
+    marked by a triangle at the top edge."""
+    dim, path = _swept_dim(ds)
+    x, xlabel, integer = axis_values(ds, dim, path)
+    values = scene_values(ds)
+    directions = _directions(ds)
+    fig, axes = plt.subplots(3, 1, figsize=(WIDTH, 6.4), sharex=True, layout="constrained",
+                             gridspec_kw={"height_ratios": [3.0, 1.1, 1.4]})
+    ax, axp, axv = axes
+    n_stopped = 0
     for direction in directions:
-        sub = ds if direction is None else ds.sel(direction=direction)
-        w = sub["strobe_w"].transpose(name, "period").values
-        vmax = sub["max_impact_velocity"].transpose(name, "period").values
-        period = sub["orbit_period"].values
-        status = sub["status"].values
-        marker, size = markers[direction]
-        xs = np.repeat(x[:, None], n_rec, axis=1)
-        stopped = status != OK
-        category = np.minimum(period, len(PERIOD_COLOURS))
-        groups = [(_period_colour(c), (category == c) & ~stopped, _period_label(c))
-                  for c in sorted(set(category[~stopped].tolist()))]
-        groups.append((STOPPED, stopped, "run stopped early (chatter, ...)"))
-        for colour, mask, label in groups:
-            if not np.any(mask):
-                continue
-            sel = np.broadcast_to(mask[:, None], w.shape)
-            kw = dict(s=size, c=colour, marker=marker, linewidths=0.6 if marker == "x" else 0,
-                      alpha=0.7 if marker == "x" else 1.0, rasterized=True)
-            ax.scatter(xs[sel], w[sel], **kw)
-            finite = sel & np.isfinite(vmax)
-            axv.scatter(xs[finite], vmax[finite], **kw)
-            handles.setdefault(label, colour)
+        stopped = _draw_direction(axes, ds, dim, x, direction)
+        n_stopped += int(stopped.sum())
         if np.any(stopped):
-            ax.scatter(x[stopped], np.ones(int(stopped.sum())), marker="v", s=18, c=STOPPED,
-                       edgecolors="0.3", linewidths=0.4, zorder=3)
-    ax.axhline(1.0, color="0.3", lw=0.8, ls="--")
-    ax.text(x.min(), 1.0, " stop w = 1", va="bottom", ha="left", fontsize=8, color="0.3")
-    ax.set_ylabel("w(x_i) at forcing phase zero")
-    axv.set_ylabel("max impact velocity\nper period")
+            ax.plot(x[stopped], np.full(int(stopped.sum()), 0.985), ls="", marker="v", ms=4,
+                    color=GREY, mec="0.3", mew=0.4, transform=ax.get_xaxis_transform(),
+                    label="run stopped early (grey)" if direction == directions[0] else None)
+    stop_line(ax, ds["strobe_w"].values)
+    ax.set_ylabel(STROBE_LABEL)
+    axp.set_ylabel("orbit period")
+    axp.set_ylim(-0.6, PERIOD_TOP + 0.6)
+    axp.set_yticks([0, 1, 2, 4, 6, PERIOD_TOP])
+    axp.set_yticklabels(["none", "1", "2", "4", "6", f"≥{PERIOD_TOP}"])
+    axv.set_ylabel(f"largest {IMPACT_VELOCITY}\nper period")
     axv.set_xlabel(xlabel)
-    from matplotlib.lines import Line2D
-
-    legend = [Line2D([], [], ls="", marker="s", ms=6, color=c, label=lab)
-              for lab, c in sorted(handles.items(), key=lambda kv: _label_order(kv[0]))]
-    if len(directions) > 1:
-        legend += [Line2D([], [], ls="", marker=markers[d][0], ms=5, color="0.2", label=f"continuation {d}")
-                   for d in directions]
-    elif directions[0] is not None:
-        legend.append(Line2D([], [], ls="", marker="", label=f"continuation {directions[0]}"))
-    if any(lab.startswith("run stopped") for lab in handles):
-        legend.append(Line2D([], [], ls="", marker="v", ms=5, color=STOPPED, mec="0.3",
-                             label="stopped early: marked at the stop"))
-    ax.legend(handles=legend, fontsize=7.5, loc="lower right", ncol=2, framealpha=0.85)
-    ax.set_title(title, fontsize=10)
-    for a in (ax, axv):
-        a.grid(alpha=0.3)
-    fig.tight_layout()
-    return fig
+    if integer:
+        integer_ticks(axv.xaxis)
+    handles, labels = ax.get_legend_handles_labels()
+    ax.legend(handles, labels, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncols=len(labels),
+              markerscale=1.8, borderaxespad=0.2)
+    fig.suptitle(scene_title(values, omit=(path,)))
+    return fig, _caption_1d(ds, values, path, directions, n_stopped)
 
 
-def bifurcation_2d(ds, plt, title):
+def _caption_1d(ds, values, path, directions, n_stopped):
+    a = ds.attrs
+    follow = {"both": "followed up (filled blue) and down (hollow vermillion) in the parameter, "
+                      "each point starting from its neighbour's final state, so coexisting "
+                      "attractors and hysteresis show",
+              "up": "followed up, each point starting from its neighbour's final state",
+              "down": "followed down, each point starting from its neighbour's final state"}
+    how = follow.get(str(a.get("continuation", "none")),
+                     "every point started from the scene's initial state")
+    stopped = (f" {n_stopped} runs stopped early (e.g. max_impacts); their samples up to there "
+               "are grey and a triangle marks them at the top." if n_stopped else "")
+    return (f"Bifurcation diagram against {path} of the forced beam with a stop ("
+            f"{scene_title(values, omit=(path,), tex=False)}). Top: the displacement at the stop "
+            f"w(x_i, t_n), sampled at forcing phase zero (t_n = 2πn/Ω) over the last "
+            f"{a.get('record_periods', '?')} periods after {a.get('transient_periods', '?')} "
+            f"transient ones. Middle: the smallest period (in forcing periods) after which the "
+            f"sampled modal state repeats to a relative tolerance {a.get('tolerance', '?')} "
+            f"('none': quasi-periodic, chaotic or not settled; ≥{PERIOD_TOP} shared). Bottom: "
+            f"the largest impact velocity v⁻ at x_i in each recorded period (none: no impact). "
+            f"Points {how}.{stopped} {DIMENSIONLESS_NOTE}.")
+
+
+def bifurcation_2d(ds, plt):
     """Orbit period over the two parameters, one panel per continuation direction."""
-    p1 = ds.attrs["parameter"]
-    p2 = ds.attrs["parameter2"]
-    dims = [d for d in ds["orbit_period"].dims if d != "direction"]
-    directions = list(ds["direction"].values) if "direction" in ds.dims else [None]
-    fig, axes = plt.subplots(1, len(directions), figsize=(6 * len(directions), 5), squeeze=False,
-                             layout="constrained")
     from matplotlib.colors import ListedColormap
 
-    cmap = ListedColormap([STOPPED, NO_PERIOD, *PERIOD_COLOURS])
+    (d1, p1), (d2, p2) = _swept_dim(ds), _swept_dim(ds, "parameter2")
+    directions = _directions(ds)
+    fig, axes = plt.subplots(1, len(directions), figsize=(WIDTH, 3.4 if len(directions) > 1 else 4.6),
+                             squeeze=False, layout="constrained", sharey=True)
+    cmap = ListedColormap([GREY, "white", *PALETTE[:PERIOD_TOP]])
+    x, xl, _ = axis_values(ds, d1, p1)
+    y, yl, _ = axis_values(ds, d2, p2)
     for ax, direction in zip(axes[0], directions):
         sub = ds if direction is None else ds.sel(direction=direction)
-        period = np.minimum(sub["orbit_period"].transpose(*dims).values, len(PERIOD_COLOURS))
-        code = np.where(sub["status"].transpose(*dims).values != OK, -1, period).astype(float)
-        x, xl = _x_axis(ds, dims[0])
-        y, yl = _x_axis(ds, dims[1])
-        mesh = ax.pcolormesh(np.arange(x.size), np.arange(y.size), code.T, cmap=cmap,
-                             vmin=-1.5, vmax=len(PERIOD_COLOURS) + 0.5, shading="nearest")
-        ax.set_xticks(np.linspace(0, x.size - 1, min(6, x.size)).round().astype(int))
-        ax.set_xticklabels([f"{x[i]:.3g}" for i in ax.get_xticks()])
-        ax.set_yticks(np.linspace(0, y.size - 1, min(6, y.size)).round().astype(int))
-        ax.set_yticklabels([f"{y[i]:.3g}" for i in ax.get_yticks()])
+        period = np.minimum(sub["orbit_period"].transpose(d1, d2).values, PERIOD_TOP)
+        code = np.where(sub["status"].transpose(d1, d2).values != OK, -1, period).astype(float)
+        mesh = ax.pcolormesh(x, y, code.T, cmap=cmap, vmin=-1.5, vmax=PERIOD_TOP + 0.5,
+                             shading="nearest", edgecolors="0.8", linewidth=0.2)
         ax.set_xlabel(xl)
-        ax.set_ylabel(yl)
+        ax.grid(False)
         if direction:
-            ax.set_title(f"continuation {direction}", fontsize=10)
-    cbar = fig.colorbar(mesh, ax=axes[0].tolist(), ticks=np.arange(-1, len(PERIOD_COLOURS) + 1))
-    cbar.ax.set_yticklabels(["stopped", "none"] + [str(p) for p in range(1, len(PERIOD_COLOURS))]
-                            + [f">={len(PERIOD_COLOURS)}"])
-    fig.suptitle(f"{title}\norbit period over {p1} x {p2}", fontsize=10)
-    return fig
+            ax.set_title(f"followed {direction}")
+    axes[0][0].set_ylabel(yl)
+    cbar = fig.colorbar(mesh, ax=axes[0].tolist(), ticks=np.arange(-1, PERIOD_TOP + 1))
+    cbar.ax.set_yticklabels(["stopped", "none"] + [str(p) for p in range(1, PERIOD_TOP)]
+                            + [f"≥{PERIOD_TOP}"])
+    cbar.set_label("orbit period")
+    values = scene_values(ds)
+    fig.suptitle(scene_title(values, omit=(p1, p2)))
+    caption = (f"Orbit period (in forcing periods; 'none': no period found, grey: run stopped "
+               f"early) over {p1} and {p2}, {scene_title(values, omit=(p1, p2), tex=False)}. "
+               f"{DIMENSIONLESS_NOTE}.")
+    return fig, caption

@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .figure import pyplot, save_figure
+from ..quantities import DIMENSIONLESS_NOTE
+from .figure import DPI, GREEN, ORANGE, VERMILLION, BLUE, WIDTH, integer_ticks, pyplot, save_figure
 
 
 def _title(ds) -> str:
@@ -28,24 +29,31 @@ def _title(ds) -> str:
     return "Modal convergence: " + ", ".join(parts) + f"\n{verdict} (tol {a.get('tol'):g})"
 
 
-def plot_convergence(ds, path, dpi: int = 130) -> str:
-    """Energy loss per impact (first impact, mean over the compared ones) and U against N."""
-    plt = pyplot()
+def plot_convergence(ds, path, dpi: int = DPI) -> str:
+    """Draw :func:`convergence_figure` into ``path``, its caption into ``<stem>.txt``."""
+    fig, caption = convergence_figure(ds, pyplot())
+    return save_figure(fig, path, dpi, caption)
+
+
+def convergence_figure(ds, plt):
+    """Energy loss per impact (first impact, mean over the compared ones) and U against N, and
+    the changes to the next N against the tolerance; (figure, caption)."""
     n = ds["modes"].values
-    fig, (ax, axc) = plt.subplots(2, 1, figsize=(8, 7.5), sharex=True,
+    fig, (ax, axc) = plt.subplots(2, 1, figsize=(WIDTH, 6.4), sharex=True, layout="constrained",
                                   gridspec_kw={"height_ratios": [3, 2]})
     if ds.sizes["impact"]:
-        ax.plot(n, ds["energy_loss"].values[:, 0], "o-", color="#d62728", label="energy loss, first impact")
-        ax.plot(n, ds["energy_loss_mean"].values, "s--", color="#ff7f0e",
+        ax.plot(n, ds["energy_loss"].values[:, 0], "o-", color=VERMILLION, label="energy loss, first impact")
+        ax.plot(n, ds["energy_loss_mean"].values, "s--", color=ORANGE,
                 label=f"mean energy loss over the first {ds.sizes['impact']} impacts")
-    ax.set_ylabel("energy loss per impact ΔE")
+    ax.set_ylabel(r"energy loss per impact $\Delta E$")
     ax.grid(True, alpha=0.3)
     ax2 = ax.twinx()
-    ax2.plot(n, ds["unit_velocity"].values, "^:", color="#1f77b4", label="U = Σ φ_j(x_i)²")
-    ax2.set_ylabel("U = Σ φ_j(x_i)²", color="#1f77b4")
+    ax2.plot(n, ds["unit_velocity"].values, "^:", color=BLUE, label=r"$U = \sum_j \phi_j(x_i)^2$")
+    ax2.set_ylabel(r"$U = \sum_j \phi_j(x_i)^2$", color=BLUE)
+    ax2.grid(False)
     h1, l1 = ax.get_legend_handles_labels()
     h2, l2 = ax2.get_legend_handles_labels()
-    ax.legend(h1 + h2, l1 + l2, loc="best", fontsize=8)
+    ax.legend(h1 + h2, l1 + l2, loc="best")
     for name, style, label in (("change_impact_time", "o-", "impact time (abs.)"),
                                ("change_velocity", "s-", "impact velocity (rel.)"),
                                ("change_energy_loss", "^-", "energy loss (rel.)"),
@@ -56,11 +64,16 @@ def plot_convergence(ds, path, dpi: int = 130) -> str:
             axc.semilogy(n, y, style, label=label, ms=4)
     axc.axhline(ds.attrs["tol"], color="k", lw=0.8, ls="--", label=f"tol {ds.attrs['tol']:g}")
     if ds.attrs.get("converged"):
-        axc.axvline(ds.attrs["suggested_modes"], color="#2ca02c", lw=1.0, label="suggested N")
-    axc.set_xlabel("number of modes N")
+        axc.axvline(ds.attrs["suggested_modes"], color=GREEN, lw=1.0, label="suggested N")
+    axc.set_xlabel(r"number of modes $N$")
+    integer_ticks(axc.xaxis)
     axc.set_ylabel("change to the next N")
     axc.grid(True, which="both", alpha=0.3)
-    axc.legend(loc="best", fontsize=8)
-    fig.suptitle(_title(ds), fontsize=10)
-    fig.tight_layout()
-    return save_figure(fig, path, dpi)
+    axc.legend(loc="best")
+    fig.suptitle(_title(ds))
+    caption = (f"Modal convergence: {_title(ds).replace(chr(10), '; ')}. Top: energy lost at "
+               "the first impact and on average over the compared impacts, and U (the inverse "
+               "effective mass at the stop), against the number of modes N. Bottom: how much "
+               "impact times, velocities, energy losses and the stroboscopic state change from "
+               f"each N to the next, against the tolerance. {DIMENSIONLESS_NOTE}.")
+    return fig, caption
