@@ -45,9 +45,13 @@ def _build_parser():
     swp.add_argument("--dask-local", type=_positive_int, default=None, metavar="N",
                      help="start a local Dask cluster of N worker processes")
     swp.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
-    fig = sub.add_parser("plot", help="draw the figure of a sweep dataset")
-    fig.add_argument("dataset", help="sweep dataset (netCDF) written by 'vibroimpact sweep'")
+    fig = sub.add_parser("plot", help="draw the figure of a sweep, convergence or simulation "
+                                      "dataset (caption beside it in OUTPUT's stem .txt)")
+    fig.add_argument("dataset", help="netCDF file written by 'vibroimpact sweep', 'convergence' "
+                                     "or 'simulate'")
     fig.add_argument("-o", "--output", required=True, help="figure file (.png, .pdf, .svg)")
+    fig.add_argument("--dpi", type=_positive_int, default=200,
+                     help="resolution of a raster figure (default 200)")
     fig.add_argument("--quiet", action="store_true", help="print nothing on success")
     _add_reproduce_parser(sub)
     _add_convergence_parser(sub)
@@ -168,8 +172,9 @@ def _sweep(args):
 
 def _plot(args):
     from .io import read_netcdf
-    from .plot import plot_dataset
+    from .plot import caption_path, check_dpi, plot_dataset
 
+    check_dpi(args.dpi)
     if not os.path.exists(args.dataset):
         raise ValueError(f"{args.dataset}: dataset file not found")
     _check_output_path(args.output)
@@ -177,9 +182,9 @@ def _plot(args):
     if ext not in (".png", ".pdf", ".svg", ".jpg", ".jpeg"):
         raise ValueError(f"-o {args.output}: unknown figure format {ext or '(none)'!r} "
                          "(use .png, .pdf, .svg or .jpg)")
-    plot_dataset(read_netcdf(args.dataset), args.output)
+    plot_dataset(read_netcdf(args.dataset), args.output, dpi=args.dpi)
     if not args.quiet:
-        print(f"wrote {args.output}")
+        print(f"wrote {args.output} and its caption {caption_path(args.output)}")
     return 0
 
 
