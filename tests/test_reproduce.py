@@ -101,6 +101,13 @@ def test_writes_datasets_and_pngs(collocation_run):
     names = {os.path.basename(p) for p in written}
     for k in (4, 5, 6, 7, 8, 12):
         assert f"fig{k}.png" in names and _is_png(out / f"fig{k}.png")
+        # the caption beside the figure, not in it: <name>.txt and the PNG's Description
+        caption = (out / f"fig{k}.txt").read_text(encoding="utf-8").strip()
+        assert caption.startswith(f"Fig. {k} of") and "QUICK RUN" in caption
+        from PIL import Image
+
+        with Image.open(out / f"fig{k}.png") as im:
+            assert im.text["Description"].strip() == caption
     for name in ("free_cp1", "free_cp2", "free_cp3", "free_impulse", "free_impulse_r08",
                  "free_impulse_r05"):
         ds = _open(out / f"{name}.nc")
@@ -267,7 +274,9 @@ def test_impulse_and_penalty_agree_at_the_full_horizon():
 
 def test_fig13_quick_writes_the_timing_dataset_and_figure(tmp_path):
     written = reproduce(["fig13"], tmp_path, quick=True, dpi=50)
-    assert sorted(os.path.basename(p) for p in written) == ["fig13.png", "fig13_timing.nc"]
+    assert sorted(os.path.basename(p) for p in written) == ["fig13.png", "fig13.txt",
+                                                             "fig13_timing.nc"]
+    assert (tmp_path / "fig13.txt").read_text(encoding="utf-8").startswith("Fig. 13 of")
     assert _is_png(tmp_path / "fig13.png")
     ds = _open(tmp_path / "fig13_timing.nc")
     assert ds.attrs["kind"] == "timing" and ds.attrs["reproduce_quick"] == 1

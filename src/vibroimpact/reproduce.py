@@ -35,7 +35,6 @@ import dataclasses
 import difflib
 import math
 import os
-import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -44,7 +43,8 @@ import xarray as xr
 from . import modal
 from .engine import prepare, run, simulate
 from .io import DIMENSIONLESS, atomic_write, cf_variable, write_netcdf
-from .plot import plot_dataset, pyplot
+from .plot import figure_of, pyplot
+from .plot.figure import WIDTH, caption_path, save_figure
 from .scene import load_scene, with_value
 from .sweep import load_sweep, run_sweep, write_sweep
 
@@ -67,7 +67,7 @@ PROFILE_DELTA = 1e-9
 PAPER = "Vyasarayani, McPhee & Birkett (J. Appl. Mech. 2009)"
 FREE = "free vibration, w(x,0) = -1.01 sin(πx), w'(x,0) = 0 (Eq. 29)"
 FORCED = "forced, F = 72 at x_f = 0.5, Ω = ω₁ = π² (Table 3), from rest"
-DIMLESS = "(dimensionless)"
+T, W, WDOT, E = r"time $t$", r"$w(x_i, t)$", r"$\dot w(x_i, t)$", r"energy $E$"
 
 # dataset name -> (scene file relative to the sweeps folder, legend label, line style)
 SCENES = {
@@ -171,35 +171,31 @@ class _Context:
         return self._record(write_netcdf(ds, self.out / filename))
 
     def save(self, fig, name, caption):
-        """Add the caption under the axes and save ``<name>.png`` atomically."""
-        plt = pyplot()
-        try:
-            width, height = fig.get_size_inches()
-            if self.quick:
-                caption += f" QUICK RUN: horizons cut to t = {QUICK_T_END:g}."
-            lines = textwrap.wrap(caption, width=int(width * 15.5))
-            cap_h = 0.15 * len(lines) + 0.12
-            fig.set_size_inches(width, height + cap_h)
-            fig.tight_layout(rect=(0, cap_h / (height + cap_h), 1, 1))
-            fig.text(0.01, 0.008, "\n".join(lines), ha="left", va="bottom", fontsize=7.5,
-                     color="0.15")
-            path = atomic_write(self.out / f"{name}.png",
-                                lambda tmp: fig.savefig(tmp, dpi=self.dpi), suffix=".png")
-        finally:
-            plt.close(fig)
-        return self._record(_compact_png(path))
+        """Save ``<name>.png`` atomically with its caption beside it, not in it: ``<name>.txt``
+        and the PNG's ``Description``."""
+        if self.quick:
+            caption += f" QUICK RUN: horizons cut to t = {QUICK_T_END:g}."
+        path = save_figure(fig, self.out / f"{name}.png", self.dpi, caption)
+        self._record(_compact_png(path))
+        self._record(caption_path(path))
+        return path
 
 
 def _compact_png(path, colours=PNG_COLOURS):
-    """Re-store a PNG with an adaptive palette (atomically); no-op without Pillow."""
+    """Re-store a PNG with an adaptive palette (atomically), keeping its text (the caption);
+    no-op without Pillow."""
     try:
         from PIL import Image
+        from PIL.PngImagePlugin import PngInfo
     except ImportError:  # pragma: no cover - matplotlib depends on Pillow
         return path
+    info = PngInfo()
     with Image.open(path) as im:
+        for key, value in im.text.items():
+            info.add_text(key, value)
         image = im.convert("RGB").quantize(colors=colours, method=Image.Quantize.MEDIANCUT,
                                            dither=Image.Dither.NONE)
-    return atomic_write(path, lambda tmp: image.save(tmp, format="PNG", optimize=True),
+    return atomic_write(path, lambda tmp: image.save(tmp, format="PNG", optimize=True, pnginfo=info),
                         suffix=".png")
 
 
@@ -218,19 +214,20 @@ def _plot_runs(ax, ctx, names, x, y, labels=None):
 
 def _stop_line(ax, horizontal=True):
     if horizontal:
-        ax.axhline(1.0, color="0.4", lw=0.8, ls=":", label="stop w = 1")
+        ax.axhline(1.0, color="0.4", lw=0.9, ls=":", label="stop $w = 1$")
     else:
-        ax.axvline(1.0, color="0.4", lw=0.8, ls=":", label="stop w = 1")
+        ax.axvline(1.0, color="0.4", lw=0.9, ls=":", label="stop $w = 1$")
 
 
 def _labels(ax, x, y):
-    ax.set_xlabel(f"{x} {DIMLESS}")
-    ax.set_ylabel(f"{y} {DIMLESS}")
-    ax.grid(alpha=0.3)
+    ax.set_xlabel(x)
+    ax.set_ylabel(y)
 
 
-def _legend(ax, **kw):
-    ax.legend(fontsize=7.5, framealpha=0.85, **kw)
+def _legend(fig, ax, ncols=2):
+    """One legend for the figure, below the axes (outside the data)."""
+    handles, labels = ax.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncols=ncols)
 
 
 def _free_note(ctx):
@@ -267,12 +264,13 @@ def _collocation_runs(ctx):
 def _fig4(ctx):
     plt = pyplot()
     names = _collocation_runs(ctx)
-    fig, (ax, axz) = plt.subplots(1, 2, figsize=(11, 4.2), gridspec_kw={"width_ratios": [1.6, 1]})
+    fig, (ax, axz) = plt.subplots(1, 2, figsize=(WIDTH, 3.6), layout="constrained",
+                                  gridspec_kw={"width_ratios": [1.6, 1]})
     _plot_runs(ax, ctx, names, "time", "w")
     _stop_line(ax)
-    _labels(ax, "time t", "displacement w(x_i, t)")
-    ax.set_title("(a) displacement at the impact location", fontsize=9)
-    _legend(ax, loc="lower right")
+    _labels(ax, T, W)
+    ax.set_title("(a) displacement at the stop")
+    _legend(fig, ax, ncols=3)
     t1 = float(ctx.dataset("free_impulse").impact_time.values[0])
     lo, hi = t1 - 0.04, t1 + 0.08
     _plot_runs(axz, ctx, names, "time", "w")
@@ -282,48 +280,45 @@ def _fig4(ctx):
     axz.set_xlim(lo, hi)
     axz.set_ylim(ymin - 0.05 * (1.0 - ymin), 1.0 + 0.08 * (1.0 - ymin))
     axz.axvline(t1, color="0.6", lw=0.6)
-    _labels(axz, "time t", "displacement w(x_i, t)")
-    axz.set_title(f"(b) magnified at the first impact, t = {t1:.4f}", fontsize=9)
-    fig.suptitle("Fig. 4: displacement at the impact location x_i = 0.5, collocation sets "
-                 "CP1-CP3 against the impulse law (4 modes, R = 1, free)", fontsize=10)
+    _labels(axz, T, W)
+    axz.set_title(f"(b) at the first impact, t = {t1:.4f}")
+    fig.suptitle("Fig. 4: collocation CP1-CP3 against the impulse law, free, $R$ = 1, $N$ = 4")
     return ctx.save(fig, "fig4", _collocation_caption(ctx, "Fig. 4 of"))
 
 
 def _fig5(ctx):
     plt = pyplot()
-    fig, ax = plt.subplots(figsize=(9, 4.2))
+    fig, ax = plt.subplots(figsize=(WIDTH, 3.4), layout="constrained")
     _plot_runs(ax, ctx, _collocation_runs(ctx), "time", "w_dot")
-    _labels(ax, "time t", "velocity w'(x_i, t)")
-    _legend(ax, loc="lower right", ncol=2)
-    fig.suptitle("Fig. 5: velocity at the impact location x_i = 0.5, collocation CP1-CP3 "
-                 "against the impulse law (4 modes, R = 1, free)", fontsize=10)
+    _labels(ax, T, WDOT)
+    _legend(fig, ax)
+    fig.suptitle("Fig. 5: velocity at the stop, collocation CP1-CP3 against the impulse law")
     return ctx.save(fig, "fig5", _collocation_caption(ctx, "Fig. 5 of"))
 
 
 def _fig6(ctx):
     plt = pyplot()
-    fig, ax = plt.subplots(figsize=(7.5, 5.5))
+    fig, ax = plt.subplots(figsize=(WIDTH, 5.0), layout="constrained")
     for name in _collocation_runs(ctx):
         ds = ctx.dataset(name)
         style = dict(SCENES[name][2])
         style["lw"] = 0.7
         ax.plot(ds.w.values, ds.w_dot.values, label=SCENES[name][1], **style)
     _stop_line(ax, horizontal=False)
-    _labels(ax, "displacement w(x_i, t)", "velocity w'(x_i, t)")
-    _legend(ax, loc="lower left")
-    fig.suptitle("Fig. 6: phase plot at the impact location x_i = 0.5, collocation CP1-CP3 "
-                 "against the impulse law\n(4 modes, R = 1, free)", fontsize=10)
+    _labels(ax, W, WDOT)
+    _legend(fig, ax, ncols=3)
+    fig.suptitle("Fig. 6: phase plot at the stop, collocation CP1-CP3 against the impulse law")
     return ctx.save(fig, "fig6", _collocation_caption(ctx, "Fig. 6 of"))
 
 
 def _fig7(ctx):
     plt = pyplot()
-    fig, ax = plt.subplots(figsize=(9, 4.2))
+    fig, ax = plt.subplots(figsize=(WIDTH, 3.4), layout="constrained")
     _plot_runs(ax, ctx, _collocation_runs(ctx), "time", "energy")
-    _labels(ax, "time t", "total energy E")
-    _legend(ax, loc="upper left")
-    fig.suptitle("Fig. 7: energy of the beam, collocation CP1-CP3 against the impulse law "
-                 "(4 modes, R = 1, free: E should stay constant)", fontsize=10)
+    _labels(ax, T, E)
+    _legend(fig, ax)
+    fig.suptitle("Fig. 7: energy, collocation CP1-CP3 against the impulse law ($R$ = 1: "
+                 "$E$ should stay constant)")
     parts = []
     for name in COLLOCATION:
         ds = ctx.dataset(name)
@@ -405,9 +400,9 @@ def _fig8(ctx):
     ctx.write(out, "fig8_velocity_profiles.nc")
 
     plt = pyplot()
-    fig, ax = plt.subplots(figsize=(9, 4.8))
+    fig, ax = plt.subplots(figsize=(WIDTH, 4.0), layout="constrained")
     ax.plot(x, rows["vb"][0], color="0.55", lw=3.0, alpha=0.8,
-            label=f"before impact (all cases), w'(x_i) = {rows['vib'][0]:.4g}")
+            label=f"before impact (all cases), $\\dot w(x_i)$ = {rows['vib'][0]:.4g}")
     for name, case, va in zip(names, cases, rows["va"]):
         style = dict(SCENES[name][2])
         ax.plot(x, va, label=f"after: {SCENES[name][1]}", **style)
@@ -416,11 +411,12 @@ def _fig8(ctx):
             p = np.asarray(points)
             ax.plot(p, modal.mode_shapes(p, n) @ rows["db"][0], ls="", marker="o", ms=5,
                     mfc="none", color=style["color"])
-    ax.axvline(ctx.scene(names[0]).obstacle.x, color="0.4", lw=0.8, ls=":", label="stop x_i = 0.5")
-    _labels(ax, "position x", "velocity w'(x)")
-    _legend(ax, loc="lower left", ncol=1)
-    fig.suptitle("Fig. 8: velocity distribution along the beam just before and after the first "
-                 f"impact (t = {rows['t'][0]:.4f}), 4 modes, R = 1, free", fontsize=10)
+    ax.axvline(ctx.scene(names[0]).obstacle.x, color="0.4", lw=0.8, ls=":",
+               label=f"stop $x_i$ = {ctx.scene(names[0]).obstacle.x:g}")
+    _labels(ax, r"position $x$", r"$\dot w(x)$")
+    _legend(fig, ax)
+    fig.suptitle("Fig. 8: velocity along the beam just before and after the first impact "
+                 f"($t$ = {rows['t'][0]:.4f})")
     gains = ", ".join(f"{c} {eb:.4g} → {ea:.4g}" for c, eb, ea in
                       zip(cases, rows["eb"], rows["ea"]))
     caption = (f"Fig. 8 of {PAPER}: w'(x) = Σ φ_j(x) η̇_j rebuilt from the modal velocities, "
@@ -482,7 +478,7 @@ def _agreement_text(ctx):
 def _laws_figure(ctx, number, what, x, y, xlabel, ylabel):
     plt = pyplot()
     phase = x != "time"
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.4 if not phase else 5.0))
+    fig, axes = plt.subplots(1, 2, figsize=(WIDTH, 3.4 if not phase else 3.9), layout="constrained")
     for ax, case, title in zip(axes, ("free", "forced"),
                                ("(a) free vibration", "(b) forced vibration")):
         for name in (f"{case}_impulse", f"{case}_penalty"):
@@ -496,10 +492,10 @@ def _laws_figure(ctx, number, what, x, y, xlabel, ylabel):
         elif phase:
             _stop_line(ax, horizontal=False)
         _labels(ax, xlabel, ylabel)
-        ax.set_title(f"{title}, t ≤ {_horizon(ctx, case + '_impulse'):g}", fontsize=9)
-        _legend(ax, loc="lower left" if phase else "lower right")
-    fig.suptitle(f"Fig. {number}: {what} at the impact location x_i = 0.5, impulse law (R = 1) "
-                 "against penalty K = 1e12 (4 modes)", fontsize=10)
+        ax.set_title(f"{title}, $t \\leq$ {_horizon(ctx, case + '_impulse'):g}")
+    _legend(fig, axes[0], ncols=3)
+    fig.suptitle(f"Fig. {number}: {what} at the stop, impulse law ($R$ = 1) against penalty "
+                 "($K$ = 1e12)")
     caption = (f"Fig. {number} of {PAPER}: (a) {FREE}; (b) {FORCED} (the forced initial state "
                f"is our choice: the paper does not state it). Horizons t = "
                f"{_horizon(ctx, 'free_impulse'):g} (free) and {_horizon(ctx, 'forced_impulse'):g} "
@@ -509,16 +505,15 @@ def _laws_figure(ctx, number, what, x, y, xlabel, ylabel):
 
 
 def _fig9(ctx):
-    return _laws_figure(ctx, 9, "displacement", "time", "w", "time t", "displacement w(x_i, t)")
+    return _laws_figure(ctx, 9, "displacement", "time", "w", T, W)
 
 
 def _fig10(ctx):
-    return _laws_figure(ctx, 10, "velocity", "time", "w_dot", "time t", "velocity w'(x_i, t)")
+    return _laws_figure(ctx, 10, "velocity", "time", "w_dot", T, WDOT)
 
 
 def _fig11(ctx):
-    return _laws_figure(ctx, 11, "phase plot", "w", "w_dot", "displacement w(x_i, t)",
-                        "velocity w'(x_i, t)")
+    return _laws_figure(ctx, 11, "phase plot", "w", "w_dot", W, WDOT)
 
 
 # --------------------------------------------------------------------------- Figs. 12-13
@@ -527,7 +522,7 @@ def _fig11(ctx):
 def _fig12(ctx):
     plt = pyplot()
     names = ["free_impulse", "free_impulse_r08", "free_impulse_r05"]
-    fig, ax = plt.subplots(figsize=(9, 4.4))
+    fig, ax = plt.subplots(figsize=(WIDTH, 3.6), layout="constrained")
     finals = {}
     for name in names:
         ds = ctx.dataset(name)
@@ -539,10 +534,9 @@ def _fig12(ctx):
             label=f"{SCENES['free_penalty'][1]}: final E = {ds.attrs['energy_final']:.5g}",
             **SCENES["free_penalty"][2])
     penalty_note = f" Penalty (K = 1e12) relative energy drift at the samples {_drift(ds):.1e}."
-    _labels(ax, "time t", "total energy E")
-    _legend(ax, loc="center right")
-    fig.suptitle("Fig. 12: energy of the free beam, impulse law with R = 1, 0.8, 0.5 and the "
-                 "penalty law (4 modes, x_i = 0.5)", fontsize=10)
+    _labels(ax, T, E)
+    _legend(fig, ax)
+    fig.suptitle("Fig. 12: energy of the free beam, impulse law ($R$ = 1, 0.8, 0.5) and penalty")
     r08, r05 = finals["free_impulse_r08"], finals["free_impulse_r05"]
     impacts = {n: ctx.dataset(n).sizes["impact"] for n in ("free_impulse_r08", "free_impulse_r05")}
     observation = ("as the paper observes, the R = 0.5 beam ends with more energy than the "
@@ -582,7 +576,9 @@ def _fig13(ctx):
     path = ctx.out / "fig13_timing.nc"
     write_sweep(ds, path)
     ctx._record(path)
-    return ctx._record(_compact_png(plot_dataset(ds, ctx.out / "fig13.png", dpi=ctx.dpi)))
+    fig, caption = figure_of(ds)
+    return ctx.save(fig, "fig13", f"Fig. 13 of {PAPER}, forced case of Table 3 from rest: "
+                    + caption[0].lower() + caption[1:])
 
 
 FIGURES = {
