@@ -651,6 +651,8 @@ def check_cli(argv, d, before, expect_ok=None):
     else:
         assert os.path.isfile(output)
         new = after - before - {os.path.basename(output)}
+        if argv[0] == "plot":                      # the figure's caption, beside it
+            new -= {os.path.splitext(os.path.basename(output))[0] + ".txt"}
         assert not new, f"temp or checkpoint files left behind: {sorted(new)}"
         assert not os.path.exists(output + ".parts")
     if expect_ok is not None:
@@ -786,7 +788,7 @@ PLOT_INPUTS = ["sim", "scene", "sweep", "empty", "garbage", "missing", "adir"]
 @given(kind=st.sampled_from(PLOT_INPUTS), edits=st.lists(edit_st, max_size=2),
        output=st.sampled_from(["fig.png", "fig.txt", "fig", "missing/fig.png", "adir"]))
 def test_fuzz_cli_plot(kind, edits, output):
-    """``plot`` given anything but a sweep dataset (a scene file, a simulation, junk)."""
+    """``plot`` given a simulation (drawn, unless damaged) or anything but a dataset."""
     if not _SIM_NC:
         _SIM_NC.append(_sim_bytes())
     content = {"sim": _SIM_NC[0], "scene": DESIGN_TEXT, "empty": b"", "garbage": b"\x89HDF\r\n\x1a\n",
@@ -797,7 +799,8 @@ def test_fuzz_cli_plot(kind, edits, output):
         if content is not None:
             write(path, mutate(content, edits) if edits and kind == "sim" else content)
         before = set(os.listdir(d))
-        check_cli(["plot", path, "-o", os.path.join(d, output)], d, before, expect_ok=False)
+        check_cli(["plot", path, "-o", os.path.join(d, output)], d, before,
+                  expect_ok=None if kind == "sim" and output == "fig.png" else False)
 
 
 # --------------------------------------------------------------------------- real processes
