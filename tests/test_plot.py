@@ -255,6 +255,10 @@ def test_free_simulation_figure(tmp_path):
         np.testing.assert_allclose(va.get_ydata(), -0.8 * vb.get_ydata(), rtol=1e-9)
         np.testing.assert_array_equal(one_line(axe, "$E$ after impact").get_ydata(),
                                       ds.energy_after.values)
+        ends = one_line(axe, "$E$ at the start and the end")       # no samples: the two ends
+        np.testing.assert_array_equal(ends.get_xdata(), [0.0, 2.0])
+        np.testing.assert_array_equal(ends.get_ydata(), [ds.attrs["energy_initial"],
+                                                         ds.attrs["energy_final"]])
         assert axe.get_xlabel() == "time $t$" and axv.get_ylabel() and axe.get_ylabel()
         assert "free vibration" in fig._suptitle.get_text()
         assert "impact map" not in caption
@@ -324,6 +328,7 @@ def test_simulation_without_impacts_still_draws_with_a_note(tmp_path):
         axw, axv, axe = fig.axes
         np.testing.assert_array_equal(one_line(axw, "$w(x_i, t)$").get_ydata(), ds.w.values)
         assert any(t.get_text() == "no impacts up to t = 1" for t in texts(fig))
+        np.testing.assert_array_equal(one_line(axe, "$E(t)$ sampled").get_ydata(), ds.energy.values)
         assert "stop at $w = 1$ above" in [t.get_text() for t in texts(fig)]
         assert "no impacts" in caption
     finally:

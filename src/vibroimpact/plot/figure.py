@@ -33,7 +33,7 @@ PALETTE = (BLUE, VERMILLION, GREEN, ORANGE, PURPLE, SKY, BLACK, YELLOW)
 GREY = "0.55"
 """Points whose run stopped early."""
 DIRECTIONS = {
-    None: dict(color=BLUE, marker="o", mfc=BLUE, ms=1.8, mew=0.0, zorder=3),
+    None: dict(color=BLUE, marker="o", mfc=BLUE, ms=2.4, mew=0.0, zorder=3),
     "up": dict(color=BLUE, marker="o", mfc=BLUE, ms=1.8, mew=0.0, zorder=3),
     "down": dict(color=VERMILLION, marker="o", mfc="none", ms=3.4, mew=0.45, zorder=2),
 }
@@ -54,6 +54,7 @@ def pyplot():
     import matplotlib.pyplot as plt
 
     plt.rcParams.update(STYLE)
+    plt.rcParams["axes.prop_cycle"] = matplotlib.cycler(color=PALETTE)
     return plt
 
 
@@ -118,9 +119,6 @@ def stop_line(ax, values, horizontal=True, margin=0.15) -> bool:
         return True
     side = ("above" if horizontal else "to the right") if hi < 1.0 else \
         ("below" if horizontal else "to the left")
-    x, y, ha, va = (0.99, 0.97, "right", "top") if horizontal else (0.99, 0.03, "right", "bottom")
-    if hi >= 1.0 and horizontal:
-        y, va = 0.03, "bottom"
-    ax.text(x, y, f"stop at $w = 1$ {side}", transform=ax.transAxes, ha=ha, va=va,
-            fontsize=MIN_FONT, color="0.3")
+    ax.text(1.0, 1.01, f"stop at $w = 1$ {side}", transform=ax.transAxes, ha="right",
+            va="bottom", fontsize=MIN_FONT, color="0.3")      # above the frame, off the data
     return False

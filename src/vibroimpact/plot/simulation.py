@@ -18,6 +18,7 @@ LABELS = {
     "energy": r"$E(t)$ sampled",
     "energy_before": r"$E$ before impact",
     "energy_after": r"$E$ after impact",
+    "energy_ends": r"$E$ at the start and the end",
     "contact_duration": "contact duration",
     "impact_map": r"impacts ($\Omega t$ mod $2\pi$, $v^-$)",
 }
@@ -83,12 +84,13 @@ def _energy(ax, ds):
         ax.plot(t, ds["energy_before"].values, color=VERMILLION, label=_label(ds, "energy_before"),
                 **FILLED)
         ax.plot(t, ds["energy_after"].values, color=BLUE, label=_label(ds, "energy_after"), **HOLLOW)
+    ends = [ds.attrs.get("energy_initial"), ds.attrs.get("energy_final")]
+    if "energy" not in ds and None not in ends:
+        ax.plot([0.0, float(ds.attrs.get("t_reached", np.nan))], ends, color="0.35", ls="",
+                marker="s", ms=4, label=LABELS["energy_ends"])
     ax.set_ylabel(r"energy $E$")
     if ax.lines:
         _legend(ax)
-    else:
-        ax.text(0.5, 0.5, "no impacts and no samples: nothing to show", transform=ax.transAxes,
-                ha="center", va="center")
 
 
 def _contacts(ax, ds, t_reached):
@@ -159,7 +161,8 @@ def _caption(ds, values, panels, forced, t_reached):
     parts.append("The velocity at x_i just before (v⁻, filled) and after (v⁺, hollow) each "
                  + ("penalty contact (at its entry and exit)" if penalty else "impact")
                  + "; the modal energy just before and after it"
-                 + (" and at the samples" if "energy" in ds else "") + ".")
+                 + (" and at the samples" if "energy" in ds else ", and at the start and the end")
+                 + ".")
     if penalty:
         parts.append("The duration of each contact (penetration > 0).")
     if forced:
