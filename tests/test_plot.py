@@ -16,7 +16,6 @@ import pytest
 import xarray as xr
 
 pytest.importorskip("matplotlib")
-from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.text import Text  # noqa: E402
 from PIL import Image  # noqa: E402
 

@@ -84,11 +84,11 @@ SCENES = {
     "free_impulse_r05": ("paper/free_impulse_r05.toml", "impulse law, $R$ = 0.5",
                          dict(color="C4", lw=1.1)),
     "free_penalty": ("paper/free_penalty.toml", "penalty, $K$ = 1e12",
-                     dict(color="C1", lw=2.2, alpha=0.6)),
+                     dict(color="C5", lw=2.4, alpha=0.7)),
     "forced_impulse": ("paper/forced_impulse.toml", "impulse law, $R$ = 1",
                        dict(color="black", lw=1.1, ls="--")),
     "forced_penalty": ("paper/forced_penalty.toml", "penalty, $K$ = 1e12",
-                       dict(color="C1", lw=2.2, alpha=0.6)),
+                       dict(color="C5", lw=2.4, alpha=0.7)),
 }
 COLLOCATION = ("free_cp1", "free_cp2", "free_cp3")
 TIMING_SWEEP = "fig13_timing.toml"
@@ -528,10 +528,10 @@ def _fig12(ctx):
         ds = ctx.dataset(name)
         finals[name] = ds.attrs["energy_final"]
         ax.plot(ds.time.values, ds.energy.values,
-                label=f"{SCENES[name][1]}: final E = {finals[name]:.5g}", **SCENES[name][2])
+                label=f"{SCENES[name][1]}: final $E$ = {finals[name]:.5g}", **SCENES[name][2])
     ds = ctx.dataset("free_penalty")
     ax.plot(ds.time.values, ds.energy.values,
-            label=f"{SCENES['free_penalty'][1]}: final E = {ds.attrs['energy_final']:.5g}",
+            label=f"{SCENES['free_penalty'][1]}: final $E$ = {ds.attrs['energy_final']:.5g}",
             **SCENES["free_penalty"][2])
     penalty_note = f" Penalty (K = 1e12) relative energy drift at the samples {_drift(ds):.1e}."
     _labels(ax, T, E)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..quantities import DIMENSIONLESS_NOTE
-from .figure import DPI, GREEN, ORANGE, VERMILLION, BLUE, WIDTH, integer_ticks, pyplot, save_figure
+from .figure import BLUE, DPI, GREEN, ORANGE, VERMILLION, WIDTH, integer_ticks, pyplot, save_figure
 
 
 def _title(ds) -> str:
@@ -42,7 +42,8 @@ def convergence_figure(ds, plt):
     fig, (ax, axc) = plt.subplots(2, 1, figsize=(WIDTH, 6.4), sharex=True, layout="constrained",
                                   gridspec_kw={"height_ratios": [3, 2]})
     if ds.sizes["impact"]:
-        ax.plot(n, ds["energy_loss"].values[:, 0], "o-", color=VERMILLION, label="energy loss, first impact")
+        ax.plot(n, ds["energy_loss"].values[:, 0], "o-", color=VERMILLION,
+                label="energy loss, first impact")
         ax.plot(n, ds["energy_loss_mean"].values, "s--", color=ORANGE,
                 label=f"mean energy loss over the first {ds.sizes['impact']} impacts")
     ax.set_ylabel(r"energy loss per impact $\Delta E$")

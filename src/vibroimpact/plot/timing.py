@@ -185,14 +185,19 @@ def _swept_title(ds, values, laws, tex):
                         omit=("beam.modes",), tex=tex)
     if "penalty" in laws and "obstacle.stiffness" in values:
         title += f", {'$K$' if tex else 'K'} = {values['obstacle.stiffness']:.3g}"
+    return title + _t_end(ds, values, tex)
+
+
+def _t_end(ds, values, tex):
     t_end = ds.attrs.get("t_end", values.get("solver.t_end", float("nan")))
-    return title + (", $t_{\\mathrm{end}}$" if tex else ", t_end") + f" = {t_end:g}"
+    return (", $t_{\\mathrm{end}}$" if tex else ", t_end") + f" = {t_end:g}"
 
 
 def _fig13_caption(ds, values, m_ref, n0, ref, notes):
     skipped = ds.attrs.get("skipped", "")
     laws = [str(v) for v in ds["law"].values]
-    return (f"Computation time against the number of modes N ({_swept_title(ds, values, laws, tex=False)}), "
+    scene = _swept_title(ds, values, laws, tex=False)
+    return (f"Computation time against the number of modes N ({scene}), "
             f"median wall time of each run divided by t_0 = {ref * 1e3:.3g} ms, the time of the "
             f"impulse law with N = {n0} for the fastest method there ({m_ref}). (b) The cost "
             "ratio of the penalty law to the impulse law for the same method (the paper's "
@@ -240,7 +245,8 @@ def work_precision(ds, plt):
                     flagged_any = True
                     ax.plot(t[bad], y[bad], ls="", marker="o", ms=9, mfc="none", mec=BLACK, mew=0.9)
             if key and name == panels[0][0]:
-                for tt, yy, v in zip(t[keep], y[keep], ds["setting_value"].sel(solver=method).values[keep]):
+                rungs = ds["setting_value"].sel(solver=method).values[keep]
+                for tt, yy, v in zip(t[keep], y[keep], rungs):
                     ax.annotate(f"{v:.0e}", (tt, yy), textcoords="offset points", xytext=(3, 3),
                                 fontsize=8, color=colour)
         f = _floor(ds, name, law, [0])
@@ -258,13 +264,14 @@ def work_precision(ds, plt):
     handles, labels = _extra_handles(handles, labels, floor_any, flagged_any)
     fig.legend(handles, [lab.replace("\n", " ") for lab in labels], loc="outside lower center", ncols=2)
     values = scene_values(ds)
-    fig.suptitle(scene_title(values) + f", $t_{{\\mathrm{{end}}}}$ = {ds.attrs.get('t_end', values.get('solver.t_end', float('nan'))):g}")
+    fig.suptitle(scene_title({**values, "obstacle.law": law, "beam.modes": n})
+                 + _t_end(ds, values, tex=True))
     rows = [(0, mi, 0, si) for mi in range(len(methods)) for si in range(ds.sizes.get("setting", 1))]
     notes = _count_notes(ds, methods, [law], rows)
-    caption = (f"Work-precision of the methods, {law} law, N = {n} "
-               f"({scene_title(values, tex=False)}): (a) the largest distance of an exact impact "
-               "time to the nearest impact of the run, (b) the relative error of the final energy, "
-               "against the median wall time of one run; one marker per rung of each method's "
+    scene = scene_title({**values, "obstacle.law": law, "beam.modes": n}, tex=False)
+    caption = (f"Work-precision of the methods ({scene}{_t_end(ds, values, tex=False)}): (a) "
+               "the largest distance of an exact impact time to the nearest impact of the run, "
+               "(b) the relative error of the final energy, against the median wall time of one run; one marker per rung of each method's "
                "settings ladder (labelled with its value), exact as a star"
                + (f"; an error of 0 is drawn at {WP_FLOOR:g}" if zero_any else "")
                + (f"; shaded: below the {FLOOR_LABEL}" if floor_any else "") + ". "
