@@ -197,7 +197,7 @@ def _fig13_caption(ds, values, m_ref, n0, ref, notes):
     skipped = ds.attrs.get("skipped", "")
     laws = [str(v) for v in ds["law"].values]
     scene = _swept_title(ds, values, laws, tex=False)
-    return (f"Computation time against the number of modes N ({scene}), "
+    return (f"Computation time against the number of modes N ({scene}). (a) The "
             f"median wall time of each run divided by t_0 = {ref * 1e3:.3g} ms, the time of the "
             f"impulse law with N = {n0} for the fastest method there ({m_ref}). (b) The cost "
             "ratio of the penalty law to the impulse law for the same method (the paper's "
