@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-SWEEPS = ROOT / "sweeps"
+SWEEPS = ROOT / "src" / "vibroimpact" / "examples"
 NOT_COMPARED = {"wall_time", "wall_time_median", "pid"}
 ATTRIBUTES_NOT_COMPARED = {"vibroimpact_version", "version", "fingerprint", "sweep_fingerprint"}
 

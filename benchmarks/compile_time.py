@@ -40,7 +40,7 @@ print(json.dumps({{"import": t1 - t0, "exact": t2 - t1, "dopri5": t3 - t2}}))
 def one_run(src: Path) -> dict:
     with tempfile.TemporaryDirectory() as cache:
         env = {**os.environ, "PYTHONPATH": str(src), "NUMBA_CACHE_DIR": cache}
-        code = PROBE.format(scene=str(ROOT / "sweeps" / "forced_resonance.toml"))
+        code = PROBE.format(scene=str(ROOT / "src" / "vibroimpact" / "examples" / "forced_resonance.toml"))
         out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
                              text=True, check=True, cwd=tempfile.gettempdir())
     return json.loads(out.stdout.strip().splitlines()[-1])

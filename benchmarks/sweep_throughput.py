@@ -4,7 +4,7 @@ continuation "none", with 1 and 2 local jobs side by side, warm.
     PYTHONPATH=src python benchmarks/sweep_throughput.py [--points 1000] [--repeats 3]
                       [--jobs 1 2] [--out benchmarks/results/sweep_throughput.json]
 
-Problem: the base scene of ``sweeps/bifurcation_omega.toml`` (F = 72 at x_f = 0.5, stop at
+Problem: the base scene of ``examples/bifurcation_omega.toml`` (F = 72 at x_f = 0.5, stop at
 x_i = 0.5, R = 0.8, 4 modes, zeta = 0.02), omega from 0.5 to 3 times pi^2.
 
 What is measured (all warm: the kernels are compiled and the loky workers started by a small
@@ -60,7 +60,7 @@ PI2 = math.pi**2
 
 
 def make_spec(points: int, transient: int, record: int):
-    base = sw.load_sweep(os.path.join(ROOT, "sweeps", "bifurcation_omega.toml")).base
+    base = sw.load_sweep(os.path.join(ROOT, "src", "vibroimpact", "examples", "bifurcation_omega.toml")).base
     text = (f"[sweep]\nparameter = \"forcing.omega\"\nstart = {0.5 * PI2!r}\nstop = {3.0 * PI2!r}\n"
             f"num = {points}\ncontinuation = \"none\"\ntransient_periods = {transient}\n"
             f"record_periods = {record}\n\n" + scene_to_toml(base))
@@ -154,7 +154,7 @@ def kernel_only(spec):
 
 
 def single_simulation(periods=250, repeats=5):
-    scene = vibroimpact.load_scene(os.path.join(ROOT, "sweeps", "bench_forced.toml"))
+    scene = vibroimpact.load_scene(os.path.join(ROOT, "src", "vibroimpact", "examples", "bench_forced.toml"))
     model = prepare(scene)
     t_end = periods * 2 * math.pi / scene.forcing.omega
     run(model, scene, t_end)
@@ -164,7 +164,7 @@ def single_simulation(periods=250, repeats=5):
         res = run(prepare(scene), scene, t_end)
         walls.append(time.perf_counter() - t0)
     wall = statistics.median(walls)
-    out = {"scene": "sweeps/bench_forced.toml", "periods": periods, "wall_s": wall,
+    out = {"scene": "examples/bench_forced.toml", "periods": periods, "wall_s": wall,
            "periods_per_s": periods / wall, "impacts": res.impacts_total, "status": res.status_name}
     core = os.path.join(HERE, "results", "vs_scipy.json")
     if os.path.exists(core):

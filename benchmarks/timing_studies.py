@@ -4,7 +4,7 @@ work-precision diagram (every method along a ladder of its accuracy setting).
     PYTHONPATH=src python benchmarks/timing_studies.py [--quick] [--repeats N]
                       [--out benchmarks/results/timing_studies.json]
 
-Runs ``sweeps/fig13_timing.toml`` and ``sweeps/work_precision.toml`` with ``run_sweep(jobs=1)``
+Runs ``examples/fig13_timing.toml`` and ``examples/work_precision.toml`` with ``run_sweep(jobs=1)``
 (one process: the timed runs do not compete for the two cores), writes both figures next to
 the JSON (``fig13_timing.png``, ``work_precision.png``; ``--quick``: ``*_quick.*``) and prints:
 
@@ -49,7 +49,7 @@ PAPER_RATIO = 9.0
 
 
 def load(name: str, quick: bool, repeats: int | None):
-    spec = sw.load_sweep(os.path.join(ROOT, "sweeps", name))
+    spec = sw.load_sweep(os.path.join(ROOT, "src", "vibroimpact", "examples", name))
     changes = {}
     if repeats is not None:
         changes["repeats"] = repeats

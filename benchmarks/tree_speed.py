@@ -6,7 +6,7 @@
 Every round runs each tree once, in turn, in its own process (kernels already compiled in
 each tree's cache: run each once beforehand); within a process each case is timed as the
 median of ``--repeats`` runs.  The table gives the medians over the rounds and new/old
-ratios.  Cases (sweeps/bench_forced.toml: F = 72 at x_f = 0.5, Omega = 1.63 pi^2, R = 0.8,
+ratios.  Cases (examples/bench_forced.toml: F = 72 at x_f = 0.5, Omega = 1.63 pi^2, R = 0.8,
 4 modes, from rest):
 
 - ``simulate``: ``vibroimpact.simulate`` with the scene's defaults over 200 forcing periods;
@@ -71,7 +71,7 @@ print(json.dumps(out))
 
 def one_round(src: Path, repeats: int) -> dict:
     env = {**os.environ, "PYTHONPATH": str(src)}
-    code = PROBE.format(scene=str(ROOT / "sweeps" / "bench_forced.toml"), repeats=repeats)
+    code = PROBE.format(scene=str(ROOT / "src" / "vibroimpact" / "examples" / "bench_forced.toml"), repeats=repeats)
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
                          check=True, cwd=str(ROOT))
     return json.loads(out.stdout.strip().splitlines()[-1])

@@ -48,7 +48,7 @@ import scipy
 from scipy.integrate import solve_ivp
 
 ROOT = Path(__file__).resolve().parent.parent
-DEFAULT_SCENE = ROOT / "sweeps" / "bench_forced.toml"
+DEFAULT_SCENE = ROOT / "src" / "vibroimpact" / "examples" / "bench_forced.toml"
 DEFAULT_OUT = ROOT / "benchmarks" / "results" / "vs_scipy.json"
 
 # --------------------------------------------------------------------------- the problem

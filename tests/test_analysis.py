@@ -14,7 +14,7 @@ from vibroimpact.io import write_netcdf
 from vibroimpact.scene import scene_from_dict
 from vibroimpact.sweep import run_sweep, sweep_from_dict
 
-SWEEPS = pathlib.Path(__file__).resolve().parents[1] / "sweeps"
+SWEEPS = pathlib.Path(__file__).resolve().parents[1] / "src" / "vibroimpact" / "examples"
 
 
 def _free_scene(coeffs, modes=6, t_end=0.37):

@@ -11,7 +11,7 @@ import xarray as xr
 from vibroimpact import modal
 from vibroimpact.cli import main
 
-SWEEPS = __import__("pathlib").Path(__file__).resolve().parents[1] / "sweeps"
+SWEEPS = __import__("pathlib").Path(__file__).resolve().parents[1] / "src" / "vibroimpact" / "examples"
 
 
 def test_simulate_writes_dataset_and_prints_table(tmp_path, capsys):

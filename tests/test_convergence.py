@@ -20,7 +20,7 @@ from vibroimpact.scene import scene_from_dict, with_value
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 from naive import naive_simulate  # noqa: E402
 
-SWEEPS = pathlib.Path(__file__).resolve().parents[1] / "sweeps"
+SWEEPS = pathlib.Path(__file__).resolve().parents[1] / "src" / "vibroimpact" / "examples"
 FREE = SWEEPS / "free_vibration.toml"
 FORCED = SWEEPS / "forced_resonance.toml"
 

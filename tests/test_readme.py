@@ -4,7 +4,7 @@ Shell blocks are split at ``&&``; installs (venv, pip) are what CI itself runs, 
 commands need a cluster, and the test command would recurse, so those are skipped and
 listed in SKIPPED (a ``--scheduler`` address is replaced by ``--dask-local 1``).
 ``vibroimpact`` commands run through ``vibroimpact.cli.main`` in a
-scratch directory holding a copy of ``sweeps/`` whose sweep sizes are cut down (fewer
+scratch directory holding a copy of the shipped examples as ``sweeps/`` whose sweep sizes are cut down (fewer
 points and periods, one repeat); ``reproduce`` gets ``--quick``.  Python blocks are run
 with ``exec`` in the same directory, in order, sharing a namespace.
 """
@@ -63,7 +63,8 @@ def shell_commands():
 @pytest.fixture(scope="module")
 def workdir(tmp_path_factory):
     work = tmp_path_factory.mktemp("readme")
-    shutil.copytree(ROOT / "sweeps", work / "sweeps")
+    shutil.copytree(ROOT / "src" / "vibroimpact" / "examples", work / "sweeps",
+                    ignore=shutil.ignore_patterns("*.py", "__pycache__"))
     for path in (work / "sweeps").rglob("*.toml"):
         text = path.read_text()
         if "[sweep]" in text:

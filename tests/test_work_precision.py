@@ -255,7 +255,7 @@ def test_fig13_plot_with_laws_and_methods(tmp_path):
 def test_the_shipped_timing_sweeps_load():
     import os
 
-    root = os.path.join(os.path.dirname(__file__), os.pardir, "sweeps")
+    root = os.path.join(os.path.dirname(__file__), os.pardir, "src", "vibroimpact", "examples")
     fig13 = load_sweep(os.path.join(root, "fig13_timing.toml"))
     assert fig13.axes[0].values == ("impulse", "penalty") and fig13.n_settings == 1
     assert fig13.axes[2].values == tuple(range(1, 10))

@@ -1,4 +1,5 @@
-"""The ``vibroimpact`` command: ``simulate``, ``sweep``, ``plot``, ``reproduce``, ``convergence``.
+"""The ``vibroimpact`` command: ``simulate``, ``sweep``, ``plot``, ``reproduce``, ``convergence``,
+``examples``.
 
 Every user error (bad scene, bad option, unwritable output) ends as one line on stderr and
 exit status 2, before any work starts and without leaving an output file behind.
@@ -25,7 +26,7 @@ def _build_parser():
     parser.add_argument("--version", action="store_true", help="print the version and exit")
     sub = parser.add_subparsers(dest="command", parser_class=_Parser)
     sim = sub.add_parser("simulate", help="simulate one scene file and write a netCDF dataset")
-    sim.add_argument("scene", help="scene file (TOML)")
+    sim.add_argument("scene", help="scene file (TOML) or a shipped example's name (vibroimpact examples)")
     sim.add_argument("-o", "--output", required=True, help="output netCDF file")
     sim.add_argument("--t-end", type=float, default=None, help="override solver.t_end")
     sim.add_argument("--method", default=None, help="override solver.method")
@@ -34,7 +35,7 @@ def _build_parser():
     sim.add_argument("--atol", type=float, default=None, help="override solver.atol (dopri5)")
     sim.add_argument("--quiet", action="store_true", help="print nothing on success")
     swp = sub.add_parser("sweep", help="run a sweep file (bifurcation or timing) into a netCDF dataset")
-    swp.add_argument("sweep", help="sweep file (TOML)")
+    swp.add_argument("sweep", help="sweep file (TOML) or a shipped example's name (vibroimpact examples)")
     swp.add_argument("-o", "--output", required=True, help="output netCDF file")
     swp.add_argument("--jobs", type=_positive_int, default=None,
                      help="local worker processes (default 1)")
@@ -51,6 +52,7 @@ def _build_parser():
     fig.add_argument("--quiet", action="store_true", help="print nothing on success")
     _add_reproduce_parser(sub)
     _add_convergence_parser(sub)
+    _add_examples_parser(sub)
     return parser
 
 
@@ -100,10 +102,11 @@ def _impact_table(ds, rows=8):
 
 def _simulate(args):
     from . import load_scene, simulate
+    from .examples import resolve
     from .io import write_netcdf
     from .scene import with_value
 
-    scene = load_scene(args.scene)
+    scene = load_scene(resolve(args.scene))
     if args.t_end is not None:
         scene = with_value(scene, "solver.t_end", args.t_end)
     for key in ("dt", "rtol", "atol", "method"):      # method last: rk4/scan need dt set
@@ -128,6 +131,7 @@ def _simulate(args):
 
 
 def _sweep(args):
+    from .examples import resolve
     from .sweep import checkpoint_dir_for, load_sweep, run_sweep, write_sweep
 
     if args.jobs is not None and (args.scheduler is not None or args.dask_local is not None):
@@ -135,7 +139,7 @@ def _sweep(args):
                          "(the cluster's workers do the work)")
     if args.scheduler is not None and args.dask_local is not None:
         raise ValueError("--scheduler and --dask-local cannot be combined")
-    spec = load_sweep(args.sweep)
+    spec = load_sweep(resolve(args.sweep, "sweep"))
     _check_output_path(args.output)
     parts = checkpoint_dir_for(args.output)
     start = time.perf_counter()
@@ -193,7 +197,7 @@ def _add_reproduce_parser(sub):
                      help="short horizons and a small timing sweep (a smoke test, not the paper)")
     rep.add_argument("--dpi", type=_positive_int, default=110, help="PNG resolution (default 110)")
     rep.add_argument("--sweeps", default=None, metavar="DIR",
-                     help="folder with paper/*.toml and fig13_timing.toml (default: the checkout's sweeps/)")
+                     help="folder with paper/*.toml and fig13_timing.toml (default: the shipped examples)")
     rep.add_argument("--quiet", action="store_true", help="print nothing on success")
 
 
@@ -214,7 +218,7 @@ def _cmd_reproduce(args):
 def _add_convergence_parser(sub):
     con = sub.add_parser("convergence", help="how many modes a scene needs: run it for each N "
                          "(method exact) and compare each N with the next")
-    con.add_argument("scene", help="scene file (TOML)")
+    con.add_argument("scene", help="scene file (TOML) or a shipped example's name (vibroimpact examples)")
     con.add_argument("--modes", default="1..32",
                      help="numbers of modes: an inclusive range 1..32 (default) or a list 1,2,4,8")
     con.add_argument("-o", "--output", default=None, help="output netCDF file (optional)")
@@ -230,12 +234,13 @@ def _add_convergence_parser(sub):
 def _cmd_convergence(args):
     from .convergence import (convergence_scenes, convergence_table, parse_modes,
                               run_convergence, validate_tol, write_convergence)
+    from .examples import resolve
     from .plot import plot_convergence
     from .scene import load_scene
 
     modes = parse_modes(args.modes)
     tol = validate_tol(args.tol)
-    scene = load_scene(args.scene)
+    scene = load_scene(resolve(args.scene))
     convergence_scenes(scene, modes, args.t_end)          # every N validated before any work
     if args.output is not None:
         _check_output_path(args.output)
@@ -269,6 +274,35 @@ def _cmd_convergence(args):
     return 0
 
 
+def _add_examples_parser(sub):
+    ex = sub.add_parser("examples", help="list, print or copy the shipped scene and sweep files")
+    actions = ex.add_subparsers(dest="action", parser_class=_Parser)
+    show = actions.add_parser("show", help="print one example file")
+    show.add_argument("name", help="example name (as listed by 'vibroimpact examples')")
+    copy = actions.add_parser("copy", help="copy examples into a folder to edit them")
+    copy.add_argument("names", nargs="*", metavar="NAME", help="example names (default: all)")
+    copy.add_argument("-o", "--output", required=True, metavar="DIR",
+                      help="destination folder (created if missing; no file is overwritten)")
+    copy.add_argument("--quiet", action="store_true", help="print nothing on success")
+
+
+def _run_examples(args):
+    from . import examples
+
+    if args.action is None:
+        shipped = examples.names()
+        width = max(len(name) for name in shipped)
+        for name in shipped:
+            print(f"{name:<{width}}  {examples.describe(name)}")
+    elif args.action == "show":
+        print(examples.path(args.name).read_text(), end="")
+    else:
+        for path in examples.copy(args.names, args.output):
+            if not args.quiet:
+                print(f"wrote {path}")
+    return 0
+
+
 def main(argv=None):
     parser = _build_parser()
     args = parser.parse_args(argv)
@@ -281,7 +315,7 @@ def main(argv=None):
         return EXIT_USAGE
     try:
         return {"simulate": _simulate, "sweep": _sweep, "plot": _plot, "reproduce": _cmd_reproduce,
-                "convergence": _cmd_convergence}[args.command](args)
+                "convergence": _cmd_convergence, "examples": _run_examples}[args.command](args)
     except (ValueError, OSError) as exc:
         from .io import one_line
 

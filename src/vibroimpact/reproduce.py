@@ -3,8 +3,8 @@
 Vyasarayani, McPhee & Birkett, "Modeling impacts between a continuous system and a rigid
 obstacle using coefficient of restitution", J. Appl. Mech. 77(2), 2010: Figs. 4-13.
 
-Every figure is computed from scene files in ``sweeps/paper/`` (and, for Fig. 13, the timing
-sweep ``sweeps/fig13_timing.toml``); each run writes its netCDF dataset into the output
+Every figure is computed from the shipped scene files ``examples/paper/`` (and, for Fig. 13, the
+timing sweep ``examples/fig13_timing.toml``); each run writes its netCDF dataset into the output
 folder beside the PNG, so every curve of every figure can be checked without the picture.
 
 ==========  ================================================================================
@@ -41,7 +41,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from . import modal
+from . import examples, modal
 from .engine import prepare, run, simulate
 from .io import DIMENSIONLESS, atomic_write, cf_variable, write_netcdf
 from .plot import plot_dataset, pyplot
@@ -98,8 +98,8 @@ TIMING_SWEEP = "fig13_timing.toml"
 
 
 def default_sweeps_dir() -> Path:
-    """The repository's ``sweeps/`` folder (beside ``src/``), where the paper's scenes live."""
-    return Path(__file__).resolve().parents[2] / "sweeps"
+    """The shipped examples' folder (``vibroimpact.examples``), where the paper's scenes live."""
+    return examples.folder()
 
 
 def check_names(names) -> list[str]:
@@ -607,14 +607,14 @@ def reproduce(names, out_dir, quick=False, *, dpi=110, sweeps_dir=None, log=None
     Writes each figure's netCDF dataset(s) and ``figN.png``; returns the written paths
     (datasets shared by several figures are computed and listed once).  ``quick``: short
     horizons (tests).  ``sweeps_dir``: the folder holding ``paper/*.toml`` and
-    ``fig13_timing.toml`` (default: the repository's ``sweeps/``).  ``log``: called with a
+    ``fig13_timing.toml`` (default: the shipped ``vibroimpact/examples``).  ``log``: called with a
     line of progress text.  Unknown names raise ``ValueError`` before any work.
     """
     names = check_names(names)
     sweeps = Path(sweeps_dir) if sweeps_dir is not None else default_sweeps_dir()
     if not (sweeps / "paper").is_dir():
         raise ValueError(f"{sweeps / 'paper'}: folder of the paper's scene files not found "
-                         "(run from a source checkout, or pass sweeps_dir / --sweeps)")
+                         "(pass a folder holding paper/*.toml as sweeps_dir / --sweeps)")
     if not isinstance(dpi, int) or isinstance(dpi, bool) or not 10 <= dpi <= 1000:
         raise ValueError(f"--dpi = {dpi!r}: must be an integer in [10, 1000]")
     out = Path(out_dir)
