@@ -18,7 +18,7 @@ LAZY_IMPORTERS = {"cli"}
 OPTIONAL = {"matplotlib", "dask", "distributed"}
 """Optional dependencies: imported where used, so the core installs and runs without them."""
 LAYERS = {
-    "kernels": 0, "_version": 0,
+    "kernels": 0, "_version": 0, "compiling": 0,
     "modal": 1, "scene": 1, "io": 1, "parallel": 1, "quantities": 1, "examples": 1,
     "engine": 2,
     "sweep": 3, "convergence": 3, "analysis": 3,

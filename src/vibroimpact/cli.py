@@ -313,6 +313,9 @@ def main(argv=None):
     if args.command is None:
         parser.print_help()
         return EXIT_USAGE
+    from .compiling import show_on_stderr
+
+    show_on_stderr(not getattr(args, "quiet", False))
     try:
         return {"simulate": _simulate, "sweep": _sweep, "plot": _plot, "reproduce": _cmd_reproduce,
                 "convergence": _cmd_convergence, "examples": _run_examples}[args.command](args)

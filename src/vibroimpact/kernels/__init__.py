@@ -7,10 +7,14 @@ changed -- with changed array layouts, out-of-bounds writes.  So on import the k
 sources are hashed together, and numba's cached code for them is dropped wherever numba keeps
 it (the package's ``__pycache__``, ``NUMBA_CACHE_DIR``, or a user-wide folder: the folder is
 asked of numba's own cache locator) when the hash differs from the one recorded there.
+Importing the package also installs the notice that says when kernels are compiled rather
+than loaded from that cache (``vibroimpact.compiling``).
 """
 
 import hashlib
 from pathlib import Path
+
+from ..compiling import install_notice
 
 STAMP = "kernel-sources.sha256"
 
@@ -69,3 +73,4 @@ def invalidate_stale_cache(folder: Path = Path(__file__).parent, caches=None) ->
 
 
 invalidate_stale_cache()
+install_notice()
