@@ -187,15 +187,17 @@ def _one(scene: Scene) -> dict:
 def _run_all(scenes, jobs: int):
     if jobs == 1 or len(scenes) == 1:
         return [_one(s) for s in scenes]
-    # the largest N first (most expensive), results put back in order
+    # the smallest N here first: it compiles the kernel (once, with its notice) before the
+    # workers load it; then the largest N first (most expensive), results put back in order
     order = sorted(range(len(scenes)), key=lambda i: -scenes[i].beam.modes)
+    out = [None] * len(scenes)
+    out[order[-1]] = _one(scenes[order[-1]])
     import joblib      # only for jobs > 1: keeps ``import vibroimpact`` light
 
     with joblib.parallel_config(backend="loky", inner_max_num_threads=1):
         results = joblib.Parallel(n_jobs=jobs, batch_size=1)(
-            joblib.delayed(_one)(scenes[i]) for i in order)
-    out = [None] * len(scenes)
-    for i, r in zip(order, results):
+            joblib.delayed(_one)(scenes[i]) for i in order[:-1])
+    for i, r in zip(order[:-1], results):
         out[i] = r
     return out
 

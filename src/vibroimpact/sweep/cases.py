@@ -151,6 +151,17 @@ def _case(spec: TimingSpec, scene: Scene, ref, times, row: dict, c: int, r: int)
     return message
 
 
+def warm_cases(spec: TimingSpec) -> None:
+    """Compile (or load) each method's kernel once in the parent before workers start, as
+    ``points.warm_kernels`` does for bifurcation sweeps: one compile and one notice, not one
+    per worker (exact is always warmed: it computes the reference)."""
+    law, modes = spec.axes[0].values[0], spec.axes[2].values[0]
+    for method in dict.fromkeys(("exact",) + tuple(spec.axes[1].values)):
+        scene = (timing_scene(spec, law, modes, method) if method in spec.axes[1].values
+                 else reference_scene(spec, law, modes))
+        run_model(prepare(scene), scene, 1e-3, sample_times=np.zeros(1), energy_audit=False)
+
+
 def _stop_history(scene: Scene, times: np.ndarray):
     model = prepare(scene)
     res = run_model(model, scene, scene.solver.t_end, sample_times=times, energy_audit=False)

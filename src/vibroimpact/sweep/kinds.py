@@ -11,7 +11,7 @@ from typing import Any
 
 from .. import scene as _sc
 from .bifurcation import parse_bifurcation
-from .cases import compute_cases
+from .cases import compute_cases, warm_cases
 from .datasets import bifurcation_dataset, timing_dataset
 from .planning import Chunk, plan_bifurcation, plan_timing
 from .points import compute_points, warm_kernels
@@ -28,14 +28,13 @@ class Kind:
     compute: Callable   # (spec, n_modes, chunk pieces) -> per-point arrays, in a worker
     dataset: Callable   # (spec, {chunk id: arrays}) -> xarray.Dataset
     warm: Callable | None = None
-    """Compile the kernels in the parent before workers start (None: the kind's own warm-up
-    runs do it)."""
+    """Compile the kernels in the parent before workers start (None: the workers do it)."""
 
 
 SWEEP_KINDS = {
     "bifurcation": Kind(parse_bifurcation, plan_bifurcation, compute_points, bifurcation_dataset,
                         warm=warm_kernels),
-    "timing": Kind(parse_timing, plan_timing, compute_cases, timing_dataset),
+    "timing": Kind(parse_timing, plan_timing, compute_cases, timing_dataset, warm=warm_cases),
 }
 KINDS = tuple(SWEEP_KINDS)
 
