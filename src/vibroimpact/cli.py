@@ -1,6 +1,7 @@
 """vibroimpact: simulate a pinned-pinned beam striking a rigid stop, and sweep its parameters.
 
-Commands: simulate, sweep, plot, reproduce, convergence (``vibroimpact COMMAND --help``).
+Commands: simulate, sweep, plot, reproduce, convergence, examples (``vibroimpact COMMAND
+--help``).
 Every user error (bad scene, bad option, unwritable output) ends as one line on stderr and
 exit status 2, before any work starts and without leaving an output file behind; a simulation
 that ends with a status other than ok is written, and the command exits with status 1.
@@ -39,7 +40,8 @@ def _build_parser():
                          "write them to a netCDF dataset",
                          description="Simulate one scene file and print a table of its impacts; "
                          "with -o, also write the whole run to a netCDF dataset.")
-    sim.add_argument("scene", help="scene file (TOML)")
+    sim.add_argument("scene", help="scene file (TOML), or the name of a shipped example "
+                     "(see 'vibroimpact examples')")
     sim.add_argument("-o", "--output", default=None,
                      help="netCDF file to write (default: none, print the table only)")
     sim.add_argument("--t-end", type=float, default=None, metavar="T",
@@ -58,7 +60,8 @@ def _build_parser():
     swp = sub.add_parser("sweep", help="run a sweep file (bifurcation or timing) into a netCDF dataset",
                          description="Run a sweep file: a bifurcation diagram over one or two "
                          "scene parameters, or a timing study of laws, methods and modes.")
-    swp.add_argument("sweep", help="sweep file (TOML)")
+    swp.add_argument("sweep", help="sweep file (TOML), or the name of a shipped example "
+                     "(see 'vibroimpact examples')")
     swp.add_argument("-o", "--output", required=True, help="netCDF file to write")
     swp.add_argument("--jobs", type=_positive_int, default=None, metavar="N",
                      help="local worker processes (default 1)")
@@ -83,6 +86,7 @@ def _build_parser():
     fig.add_argument("--quiet", action="store_true", help="print nothing on success")
     _add_reproduce_parser(sub)
     _add_convergence_parser(sub)
+    _add_examples_parser(sub)
     return parser
 
 
@@ -134,10 +138,11 @@ def _impact_table(ds, rows=8):
 
 def _simulate(args):
     from . import load_scene, simulate
+    from .examples import resolve
     from .io import write_netcdf
     from .scene import with_value
 
-    scene = load_scene(args.scene)
+    scene = load_scene(resolve(args.scene))
     if args.t_end is not None:
         scene = with_value(scene, "solver.t_end", args.t_end)
     for key in ("dt", "rtol", "atol", "method"):      # method last: rk4/scan need dt set
@@ -178,6 +183,7 @@ def _run_summary(ds, elapsed) -> str:
 
 
 def _sweep(args):
+    from .examples import resolve
     from .sweep import checkpoint_dir_for, load_sweep, run_sweep, write_sweep
 
     if args.jobs is not None and (args.scheduler is not None or args.dask_local is not None):
@@ -185,7 +191,7 @@ def _sweep(args):
                          "(the cluster's workers do the work)")
     if args.scheduler is not None and args.dask_local is not None:
         raise ValueError("--scheduler and --dask-local cannot be combined")
-    spec = load_sweep(args.sweep)
+    spec = load_sweep(resolve(args.sweep, "sweep"))
     _check_output_path(args.output)
     parts = checkpoint_dir_for(args.output)
     start = time.perf_counter()
@@ -245,7 +251,7 @@ def _add_reproduce_parser(sub):
                      help="short horizons and a small timing sweep (a smoke test, not the paper)")
     rep.add_argument("--dpi", type=_positive_int, default=110, help="PNG resolution (default 110)")
     rep.add_argument("--sweeps", default=None, metavar="DIR",
-                     help="folder with paper/*.toml and fig13_timing.toml (default: the checkout's sweeps/)")
+                     help="folder with paper/*.toml and fig13_timing.toml (default: the shipped examples)")
     rep.add_argument("--quiet", action="store_true", help="print nothing on success")
 
 
@@ -266,7 +272,7 @@ def _cmd_reproduce(args):
 def _add_convergence_parser(sub):
     con = sub.add_parser("convergence", help="how many modes a scene needs: run it for each N "
                          "(method exact) and compare each N with the next")
-    con.add_argument("scene", help="scene file (TOML)")
+    con.add_argument("scene", help="scene file (TOML) or a shipped example's name (vibroimpact examples)")
     con.add_argument("--modes", default="1..32",
                      help="numbers of modes: an inclusive range 1..32 (default) or a list 1,2,4,8")
     con.add_argument("-o", "--output", default=None, help="output netCDF file (optional)")
@@ -282,12 +288,13 @@ def _add_convergence_parser(sub):
 def _cmd_convergence(args):
     from .convergence import (convergence_scenes, convergence_table, parse_modes,
                               run_convergence, validate_tol, write_convergence)
+    from .examples import resolve
     from .plot import plot_convergence
     from .scene import load_scene
 
     modes = parse_modes(args.modes)
     tol = validate_tol(args.tol)
-    scene = load_scene(args.scene)
+    scene = load_scene(resolve(args.scene))
     convergence_scenes(scene, modes, args.t_end)          # every N validated before any work
     if args.output is not None:
         _check_output_path(args.output)
@@ -321,6 +328,35 @@ def _cmd_convergence(args):
     return 0
 
 
+def _add_examples_parser(sub):
+    ex = sub.add_parser("examples", help="list, print or copy the shipped scene and sweep files")
+    actions = ex.add_subparsers(dest="action", parser_class=_Parser)
+    show = actions.add_parser("show", help="print one example file")
+    show.add_argument("name", help="example name (as listed by 'vibroimpact examples')")
+    copy = actions.add_parser("copy", help="copy examples into a folder to edit them")
+    copy.add_argument("names", nargs="*", metavar="NAME", help="example names (default: all)")
+    copy.add_argument("-o", "--output", required=True, metavar="DIR",
+                      help="destination folder (created if missing; no file is overwritten)")
+    copy.add_argument("--quiet", action="store_true", help="print nothing on success")
+
+
+def _run_examples(args):
+    from . import examples
+
+    if args.action is None:
+        shipped = examples.names()
+        width = max(len(name) for name in shipped)
+        for name in shipped:
+            print(f"{name:<{width}}  {examples.describe(name)}")
+    elif args.action == "show":
+        print(examples.path(args.name).read_text(), end="")
+    else:
+        for path in examples.copy(args.names, args.output):
+            if not args.quiet:
+                print(f"wrote {path}")
+    return 0
+
+
 def main(argv=None):
     parser = _build_parser()
     args = parser.parse_args(argv)
@@ -331,9 +367,12 @@ def main(argv=None):
     if args.command is None:
         parser.print_help()
         return EXIT_USAGE
+    from .compiling import show_on_stderr
+
+    show_on_stderr(not getattr(args, "quiet", False))
     try:
         return {"simulate": _simulate, "sweep": _sweep, "plot": _plot, "reproduce": _cmd_reproduce,
-                "convergence": _cmd_convergence}[args.command](args)
+                "convergence": _cmd_convergence, "examples": _run_examples}[args.command](args)
     except (ValueError, OSError) as exc:
         from .io import one_line
 
