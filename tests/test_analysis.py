@@ -52,7 +52,7 @@ def test_displacement_field_of_a_simulation_matches_free_vibration():
     assert ds.sizes["impact"] == 0
     x = np.linspace(0.0, 1.0, 17)
     w = vi.displacement_field(ds, x)
-    assert float(w["time"]) == ds.attrs["t_reached"] == pytest.approx(t_end)
+    assert float(w["t"]) == ds.attrs["t_reached"] == pytest.approx(t_end)
     np.testing.assert_allclose(w.values, _sine_series(a, x, t_end), atol=1e-12)
     # the velocity field: -a_k omega_k sin(omega_k t)
     k = np.arange(1, 4)
@@ -67,10 +67,10 @@ def test_displacement_field_uses_sampled_modal_history_when_present():
     eta0 = modal.sine_series_to_modal(a, ds.sizes["mode"])
     omega = modal.frequencies(ds.sizes["mode"])
     eta = eta0[None, :] * np.cos(np.outer(times, omega))
-    ds = ds.assign_coords(time=("time", times)).assign(eta=(("time", "mode"), eta))
+    ds = ds.assign_coords(t=("t", times)).assign(eta=(("t", "mode"), eta))
     x = np.array([0.1, 0.5, 0.8])
     w = vi.displacement_field(ds, x)
-    assert w.dims == ("time", "x")
+    assert w.dims == ("t", "x")
     for i, t in enumerate(times):
         np.testing.assert_allclose(w.values[i], _sine_series(a, x, t), atol=1e-13)
     with pytest.raises(ValueError, match="x must lie in"):

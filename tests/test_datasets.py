@@ -46,12 +46,6 @@ SWEEPS = {
     "timing": 'kind = "timing"\n[sweep]\nlaws = ["impulse", "penalty"]\nmodes = [1, 3]\n'
               'repeats = 1\nerror_samples = 20\n',
 }
-KNOWN_TIME_FINDING = "Coordinate variable 'time' should have standard_name='time'"
-"""The one finding left (simulation files with samples): the checker takes a dimension named
-``time`` for CF's time axis, whose units must be '<unit> since <epoch>'; the model's time is
-dimensionless, so only renaming the dimension (a contract change) clears it."""
-
-
 def sweep(body: str, scene: str = FORCED) -> xr.Dataset:
     text = body + "\n" + scene
     return run_sweep(sweep_from_dict(tomllib.loads(text), text=text, source="test.toml"))
@@ -112,10 +106,7 @@ def checker_findings(path) -> list[str]:
 def test_every_file_passes_the_cf_checker(files):
     for name, (path, _) in files.items():
         found = checker_findings(path)
-        if name in ("simulation_samples", "simulation_penalty"):
-            assert found and all(KNOWN_TIME_FINDING in f for f in found), (name, found)
-        else:
-            assert found == [], (name, found)
+        assert found == [], (name, found)
 
 
 def test_cf_attributes_of_every_file(files):
@@ -211,9 +202,9 @@ def test_to_si_impact_times_frequency_and_state_closed_form():
     assert si.impact_time.attrs["units"] == "s"
     assert float(si.natural_frequency[0]) == pytest.approx(PI2 / T, rel=1e-14)
     assert si.natural_frequency.attrs["units"] == "rad s-1"
-    before = si.time.values < t1 * T
-    t = si.time.values[before]
-    np.testing.assert_allclose(t, ds.time.values[before] * T, rtol=1e-15)
+    before = si.t.values < t1 * T
+    t = si.t.values[before]
+    np.testing.assert_allclose(t, ds.t.values[before] * T, rtol=1e-15)
     np.testing.assert_allclose(si.w.values[before], -1.01 * D * np.cos(PI2 * t / T), atol=1e-14 * D)
     np.testing.assert_allclose(si.w_dot.values[before], 1.01 * D * PI2 / T * np.sin(PI2 * t / T),
                                atol=1e-13 * D / T)

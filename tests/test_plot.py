@@ -241,7 +241,7 @@ FREE = "[beam]\nmodes = 4\n[obstacle]\nrestitution = 0.8\n[initial]\ndisplacemen
 
 def test_free_simulation_figure(tmp_path):
     ds = simulate(FREE, t_end=2.0)
-    assert ds.sizes["impact"] > 0 and "time" not in ds.dims
+    assert ds.sizes["impact"] > 0 and "t" not in ds.dims
     fig, caption = figure_of(ds)
     try:
         axv, axe = fig.axes
@@ -271,7 +271,7 @@ def test_free_simulation_figure(tmp_path):
 def test_forced_sampled_simulation_figure(tmp_path):
     text = SCENE + "[output]\nsample_dt = 0.01\n"
     ds = simulate(text, t_end=2.0)
-    assert ds.sizes["impact"] > 0 and "time" in ds.dims
+    assert ds.sizes["impact"] > 0 and "t" in ds.dims
     nc = tmp_path / "forced.nc"
     write_netcdf(ds, nc)                      # through the file, as 'vibroimpact plot' reads it
     ds = read_netcdf(nc)
@@ -279,7 +279,7 @@ def test_forced_sampled_simulation_figure(tmp_path):
     try:
         axw, axv, axe, axm = fig.axes
         w = one_line(axw, "$w(x_i, t)$")
-        np.testing.assert_array_equal(w.get_xdata(), ds.time.values)
+        np.testing.assert_array_equal(w.get_xdata(), ds.t.values)
         np.testing.assert_array_equal(w.get_ydata(), ds.w.values)
         assert list(one_line(axw, "stop $w = 1$").get_ydata()) == [1.0, 1.0]
         np.testing.assert_array_equal(one_line(axe, "$E(t)$ sampled").get_ydata(), ds.energy.values)
@@ -380,7 +380,7 @@ def test_fig13_integer_mode_ticks_title_and_floor(timing):
 
 
 def test_fig13_old_signed_missed_impacts(timing):
-    ds = timing.copy()
+    ds = timing.drop_vars(["extra_impacts"], errors="ignore")     # as files written before
     signed = xr.zeros_like(ds.missed_impacts)
     signed.loc[dict(law="impulse", solver="dopri5", modes=1)] = -3
     ds["missed_impacts"] = signed

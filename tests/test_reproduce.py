@@ -112,7 +112,7 @@ def test_writes_datasets_and_pngs(collocation_run):
                  "free_impulse_r05"):
         ds = _open(out / f"{name}.nc")
         assert ds.attrs["status"] == "ok" and ds.attrs["reproduce_quick"] == 1
-        assert ds["time"].values[-1] == pytest.approx(QUICK_T_END)
+        assert ds["t"].values[-1] == pytest.approx(QUICK_T_END)
         assert {"w", "w_dot", "energy"} <= set(ds.data_vars)
     assert "fig8_velocity_profiles.nc" in names
     assert len(written) == len(set(written))          # shared datasets written once

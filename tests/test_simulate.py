@@ -186,12 +186,12 @@ def test_sampled_output_and_netcdf_round_trip(tmp_path):
         "solver": {"t_end": 2.0}, "output": {"sample_dt": 0.01},
     })
     ds = vi.simulate(scene)
-    assert ds.sizes["time"] == 201
+    assert ds.sizes["t"] == 201
     assert np.all(ds.w.values <= 1 + 1e-12)
     np.testing.assert_allclose(ds.energy.values, ds.attrs["energy_initial"], rtol=1e-13)
     # between impacts w follows the closed form: before the first impact w = -1.01 cos(W1 t)
-    early = ds.time.values < 0.3
-    np.testing.assert_allclose(ds.w.values[early], -1.01 * np.cos(W1 * ds.time.values[early]),
+    early = ds.t.values < 0.3
+    np.testing.assert_allclose(ds.w.values[early], -1.01 * np.cos(W1 * ds.t.values[early]),
                                atol=1e-13)
     path = tmp_path / "out.nc"
     write_netcdf(ds, path)

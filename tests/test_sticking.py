@@ -40,7 +40,7 @@ def test_slow_push_sticks_instead_of_chattering(push):
     assert np.all(np.abs(push.stick_force_release.values) < 1e-9 * push.stick_force_start.values)
     assert np.max(push.w.values) <= 1 + 1e-12              # never through the stop
     assert abs(push.attrs["energy_residual"]) < 1e-9
-    held = (push.time.values > start + 1e-3) & (push.time.values < push.stick_end.values[0] - 1e-3)
+    held = (push.t.values > start + 1e-3) & (push.t.values < push.stick_end.values[0] - 1e-3)
     np.testing.assert_allclose(push.w.values[held], 1.0, atol=1e-12)
     np.testing.assert_allclose(push.w_dot.values[held], 0.0, atol=1e-9)
 

@@ -196,9 +196,9 @@ def _modal_array(data, velocity: bool, variable: str | None):
         arr = data[variable]
         if "mode" not in arr.dims:
             raise ValueError(f"displacement_field: {variable!r} has no 'mode' dimension")
-        if variable.endswith("_final") and "t_reached" in data.attrs and "time" not in arr.dims \
+        if variable.endswith("_final") and "t_reached" in data.attrs and "t" not in arr.dims \
                 and result_kind(data) == "simulation":
-            arr = arr.assign_coords(time=float(data.attrs["t_reached"]))
+            arr = arr.assign_coords(t=float(data.attrs["t_reached"]))
     elif isinstance(data, xr.DataArray):
         if "mode" not in data.dims:
             raise ValueError("displacement_field: a DataArray of modal coordinates needs a "
@@ -226,9 +226,9 @@ def displacement_field(data, x, *, velocity: bool = False, variable: str | None 
 
     ``data`` is one of:
 
-    - a simulation Dataset: the sampled modal history ``eta`` (dims ``time, mode``) when the
+    - a simulation Dataset: the sampled modal history ``eta`` (dims ``t, mode``) when the
       dataset has one, else ``eta_final`` (the state at ``t = t_reached``, returned with a
-      scalar ``time`` coordinate);
+      scalar ``t`` coordinate);
     - a bifurcation sweep Dataset: ``eta_final`` (the state at the end of each point's run,
       forcing phase zero), or ``variable="eta_last"`` (the last stroboscopic sample);
     - a DataArray with a ``mode`` dimension, or an array whose last axis is modes 1..n.

@@ -176,8 +176,8 @@ def _one(scene: Scene) -> dict:
                     strobe=np.zeros((0, 3)), unit_velocity=math.nan, simulated=0, t_reached=math.nan)
     a = ds.attrs
     imp = np.stack([ds[v].values for v in COMPARED], axis=1)
-    if "time" in ds.dims:
-        t = ds["time"].values
+    if "t" in ds.dims:
+        t = ds["t"].values
         strobe = np.stack([t, ds["w"].values, ds["w_dot"].values], axis=1)[1:]
     else:
         phi = modal.mode_shapes(scene.obstacle.x, scene.beam.modes)

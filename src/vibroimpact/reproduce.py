@@ -204,7 +204,7 @@ def _horizon(ctx, name):
 
 
 def _plot_runs(ax, ctx, names, x, y, labels=None):
-    """Plot variable y against x (a variable name or 'time') of each dataset."""
+    """Plot variable y against x (a variable name or 't') of each dataset."""
     for name in names:
         ds = ctx.dataset(name)
         xs = ds[x].values
@@ -266,16 +266,16 @@ def _fig4(ctx):
     names = _collocation_runs(ctx)
     fig, (ax, axz) = plt.subplots(1, 2, figsize=(WIDTH, 3.6), layout="constrained",
                                   gridspec_kw={"width_ratios": [1.6, 1]})
-    _plot_runs(ax, ctx, names, "time", "w")
+    _plot_runs(ax, ctx, names, "t", "w")
     _stop_line(ax)
     _labels(ax, T, W)
     ax.set_title("(a) displacement at the stop")
     _legend(fig, ax, ncols=3)
     t1 = float(ctx.dataset("free_impulse").impact_time.values[0])
     lo, hi = t1 - 0.04, t1 + 0.08
-    _plot_runs(axz, ctx, names, "time", "w")
+    _plot_runs(axz, ctx, names, "t", "w")
     _stop_line(axz)
-    ys = [ctx.dataset(n).w.sel(time=slice(lo, hi)).values for n in names]
+    ys = [ctx.dataset(n).w.sel(t=slice(lo, hi)).values for n in names]
     ymin = min(float(np.min(y)) for y in ys)
     axz.set_xlim(lo, hi)
     axz.set_ylim(ymin - 0.05 * (1.0 - ymin), 1.0 + 0.08 * (1.0 - ymin))
@@ -289,7 +289,7 @@ def _fig4(ctx):
 def _fig5(ctx):
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(WIDTH, 3.4), layout="constrained")
-    _plot_runs(ax, ctx, _collocation_runs(ctx), "time", "w_dot")
+    _plot_runs(ax, ctx, _collocation_runs(ctx), "t", "w_dot")
     _labels(ax, T, WDOT)
     _legend(fig, ax)
     fig.suptitle("Fig. 5: velocity at the stop, collocation CP1-CP3 against the impulse law")
@@ -314,7 +314,7 @@ def _fig6(ctx):
 def _fig7(ctx):
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(WIDTH, 3.4), layout="constrained")
-    _plot_runs(ax, ctx, _collocation_runs(ctx), "time", "energy")
+    _plot_runs(ax, ctx, _collocation_runs(ctx), "t", "energy")
     _labels(ax, T, E)
     _legend(fig, ax)
     fig.suptitle("Fig. 7: energy, collocation CP1-CP3 against the impulse law ($R$ = 1: "
@@ -453,7 +453,7 @@ def compare_runs(ref, other):
     if "contact_duration" in other:
         out["contact_duration_sum"] = float(np.sum(other.contact_duration.values[:n]))
     if "w" in ref and "w" in other:
-        k = min(ref.sizes["time"], other.sizes["time"])
+        k = min(ref.sizes["t"], other.sizes["t"])
         for key in ("w", "w_dot"):
             a, b = ref[key].values[:k], other[key].values[:k]
             out[f"{key}_rel"] = float(np.nanmax(np.abs(a - b)) / np.nanmax(np.abs(a)))
@@ -477,7 +477,7 @@ def _agreement_text(ctx):
 
 def _laws_figure(ctx, number, what, x, y, xlabel, ylabel):
     plt = pyplot()
-    phase = x != "time"
+    phase = x != "t"
     fig, axes = plt.subplots(1, 2, figsize=(WIDTH, 3.4 if not phase else 3.9), layout="constrained")
     for ax, case, title in zip(axes, ("free", "forced"),
                                ("(a) free vibration", "(b) forced vibration")):
@@ -505,11 +505,11 @@ def _laws_figure(ctx, number, what, x, y, xlabel, ylabel):
 
 
 def _fig9(ctx):
-    return _laws_figure(ctx, 9, "displacement", "time", "w", T, W)
+    return _laws_figure(ctx, 9, "displacement", "t", "w", T, W)
 
 
 def _fig10(ctx):
-    return _laws_figure(ctx, 10, "velocity", "time", "w_dot", T, WDOT)
+    return _laws_figure(ctx, 10, "velocity", "t", "w_dot", T, WDOT)
 
 
 def _fig11(ctx):
@@ -527,10 +527,10 @@ def _fig12(ctx):
     for name in names:
         ds = ctx.dataset(name)
         finals[name] = ds.attrs["energy_final"]
-        ax.plot(ds.time.values, ds.energy.values,
+        ax.plot(ds.t.values, ds.energy.values,
                 label=f"{SCENES[name][1]}: final $E$ = {finals[name]:.5g}", **SCENES[name][2])
     ds = ctx.dataset("free_penalty")
-    ax.plot(ds.time.values, ds.energy.values,
+    ax.plot(ds.t.values, ds.energy.values,
             label=f"{SCENES['free_penalty'][1]}: final $E$ = {ds.attrs['energy_final']:.5g}",
             **SCENES["free_penalty"][2])
     penalty_note = f" Penalty (K = 1e12) relative energy drift at the samples {_drift(ds):.1e}."

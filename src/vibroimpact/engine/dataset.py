@@ -111,23 +111,23 @@ def simulation_dataset(scene, model, result, sample_times=None):
         deta = np.full((sample_times.size, na), np.nan)
         eta[:k] = result.samples[:, :na]
         deta[:k] = result.samples[:, na:]
-        data_vars["w"] = cf_variable(("time",), eta @ model.phi_impact, "displacement at the stop x_i",
+        data_vars["w"] = cf_variable(("t",), eta @ model.phi_impact, "displacement at the stop x_i",
                                      scale="displacement")
-        data_vars["w_dot"] = cf_variable(("time",), deta @ model.phi_impact, "velocity at the stop x_i",
+        data_vars["w_dot"] = cf_variable(("t",), deta @ model.phi_impact, "velocity at the stop x_i",
                                          scale="velocity")
-        data_vars["energy"] = cf_variable(("time",), modal.energy(eta, deta, model.omega), "total modal energy",
+        data_vars["energy"] = cf_variable(("t",), modal.energy(eta, deta, model.omega), "total modal energy",
                                           scale="energy")
         eta_all = np.zeros((sample_times.size, n))
         deta_all = np.zeros((sample_times.size, n))
         eta_all[:, model.active] = eta
         deta_all[:, model.active] = deta
-        data_vars["eta"] = cf_variable(("time", "mode"), eta_all,
+        data_vars["eta"] = cf_variable(("t", "mode"), eta_all,
                                        "modal displacement eta_j (0 for dropped modes)",
                                        scale="displacement")
-        data_vars["eta_dot"] = cf_variable(("time", "mode"), deta_all,
+        data_vars["eta_dot"] = cf_variable(("t", "mode"), deta_all,
                                            "modal velocity eta_j' (0 for dropped modes)",
                                            scale="velocity")
-        coords["time"] = ("time", sample_times, {"long_name": "time of the sample",
+        coords["t"] = ("t", sample_times, {"long_name": "time of the sample",
                                                  "units": DIMENSIONLESS, "scale": "time"})
 
     e_init = float(model.energy(model.eta0[model.active], model.deta0[model.active]))

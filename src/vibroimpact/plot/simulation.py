@@ -54,7 +54,7 @@ def _no_impacts(ax, t_reached):
 
 
 def _displacement(ax, ds):
-    ax.plot(ds["time"].values, ds["w"].values, color=BLUE, lw=1.0, label=LABELS["w"])
+    ax.plot(ds["t"].values, ds["w"].values, color=BLUE, lw=1.0, label=LABELS["w"])
     stop_line(ax, ds["w"].values)
     for start, end in zip(ds["stick_start"].values, ds["stick_end"].values):
         ax.axvspan(start, end, color="0.85", lw=0, zorder=0)
@@ -78,7 +78,7 @@ def _velocities(ax, ds, t_reached):
 
 def _energy(ax, ds):
     if "energy" in ds:
-        ax.plot(ds["time"].values, ds["energy"].values, color="0.35", lw=1.0, label=LABELS["energy"])
+        ax.plot(ds["t"].values, ds["energy"].values, color="0.35", lw=1.0, label=LABELS["energy"])
     t = ds["impact_time"].values
     if t.size:
         ax.plot(t, ds["energy_before"].values, color=VERMILLION, label=_label(ds, "energy_before"),
@@ -122,7 +122,7 @@ def simulation_figure(ds, plt):
     """The panels the file can fill, against time (shared axis), and the impact map below
     when forced; (figure, caption)."""
     t_reached = float(ds.attrs.get("t_reached", np.nan))
-    panels = ([_displacement] if "time" in ds.dims and "w" in ds else []) + [_velocities, _energy]
+    panels = ([_displacement] if "t" in ds.dims and "w" in ds else []) + [_velocities, _energy]
     if "contact_duration" in ds:
         panels.append(_contacts)
     forced = _forced(ds)
