@@ -36,7 +36,7 @@ def run_sweep(spec: SweepSpec, *, jobs: int = 1, checkpoint_dir: str | None = No
     chunks = kind.plan(spec)
     store = None
     if checkpoint_dir is not None:
-        store = Checkpoints(os.fspath(checkpoint_dir), spec, len(chunks))
+        store = Checkpoints(os.fspath(checkpoint_dir), spec, chunks)
         store.check(resume)
     work = dataclasses.replace(spec, text="")       # the file text stays in the parent
     n_modes = spec.n_modes_max
@@ -44,7 +44,6 @@ def run_sweep(spec: SweepSpec, *, jobs: int = 1, checkpoint_dir: str | None = No
         kind.warm(spec)
     with Backend(jobs, scheduler, dask_local) as backend:
         done = store.open() if store is not None else {}
-        done = {cid: r for cid, r in done.items() if cid < len(chunks)}
         bar = tqdm(total=spec.n_points, initial=sum(chunks[c].n_points for c in done),
                    unit="pt", disable=not progress, file=sys.stderr, dynamic_ncols=True,
                    desc=os.path.basename(spec.source) if spec.source else "sweep")
