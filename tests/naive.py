@@ -520,3 +520,72 @@ def naive_bounce_height(v, acceleration):
     """Height above the stop reached by a bounce leaving it at speed v under a constant
     acceleration back towards it."""
     return v * v / (2.0 * abs(acceleration))
+
+
+# ---------------------------------------------------------------------------
+# Extended-precision references
+# ---------------------------------------------------------------------------
+
+def _decimal_sin_cos(x):
+    """(sin x, cos x) of a Decimal by its Taylor series after reduction to |x| <= pi/4
+    (pi from Machin's formula), to the context's precision."""
+    from decimal import Decimal, getcontext
+
+    def arctan_inv(k):                     # arctan(1/k) by its series
+        x2, term, total, n = Decimal(k) ** 2, Decimal(1) / k, Decimal(1) / k, 1
+        while True:
+            term /= -x2
+            piece = term / (2 * n + 1)
+            if piece == 0 or abs(piece) < Decimal(10) ** (-getcontext().prec - 2):
+                return total
+            total += piece
+            n += 1
+
+    pi = 4 * (4 * arctan_inv(5) - arctan_inv(239))
+    quarter = (x / (pi / 2)).to_integral_value()
+    r = x - quarter * (pi / 2)
+    s, c, term, n = Decimal(0), Decimal(0), Decimal(1), 0
+    while True:                            # term = r^n / n!
+        piece = term if n % 4 < 2 else -term
+        if n % 2:
+            s += piece
+        else:
+            c += piece
+        n += 1
+        term = term * r / n
+        if term == 0 or abs(term) < Decimal(10) ** (-getcontext().prec - 2):
+            break
+    return [(s, c), (c, -s), (-s, -c), (-c, s)][int(quarter) % 4]
+
+
+def naive_free_root(eta0, deta0, omega, phi_i, lo, hi, digits=50):
+    """Root in [lo, hi] of g(t) = sum_j phi_j (eta_j cos(omega_j t) + eta'_j sin(omega_j t) /
+    omega_j) - 1 (free undamped flight from t = 0, g(lo) < 0 < g(hi)), the float64 inputs
+    taken exactly, by bisection in Decimal to ``digits`` digits.  Returns (root, g'(root))."""
+    from decimal import Decimal, localcontext
+
+    with localcontext() as ctx:
+        ctx.prec = digits + 10
+        e = [Decimal(float(v)) for v in eta0]
+        d = [Decimal(float(v)) for v in deta0]
+        w = [Decimal(float(v)) for v in omega]
+        p = [Decimal(float(v)) for v in phi_i]
+
+        def gap(t):
+            total, rate = Decimal(-1), Decimal(0)
+            for ej, dj, wj, pj in zip(e, d, w, p):
+                s, c = _decimal_sin_cos(wj * t)
+                total += pj * (ej * c + dj * s / wj)
+                rate += pj * (dj * c - ej * wj * s)
+            return total, rate
+
+        a, b = Decimal(float(lo)), Decimal(float(hi))
+        if not (gap(a)[0] < 0 < gap(b)[0]):
+            raise ValueError("naive_free_root: [lo, hi] does not bracket an upward crossing")
+        while b - a > Decimal(10) ** (-digits):
+            mid = (a + b) / 2
+            if gap(mid)[0] < 0:
+                a = mid
+            else:
+                b = mid
+        return a, float(gap(a)[1])

@@ -13,7 +13,7 @@ from collections import namedtuple
 import numpy as np
 
 from ._jit import inline_kernel, kernel
-from .events import newton_bisect_step
+from .events import bracket_step
 from .steppers import RK4
 
 MAX_ROOT_ITERATIONS = 200
@@ -107,21 +107,19 @@ def evaluate(theta, step, fn, w, dw):
 @kernel
 def locate(lo, hi, f_lo, f_hi, step, fn, noise, xtol, w, dw):
     """Root theta in [lo, hi] of the functional on the interpolant, f_lo and f_hi of opposite
-    signs (f_lo != 0): safeguarded Newton; returns (theta, iterations, converged)."""
+    signs (f_lo != 0): safeguarded Newton on the bracket (``events.bracket_step``), ending
+    where f <= 0 (before an entry, after an exit or a release); returns (theta, iterations,
+    converged)."""
     x = lo - f_lo * (hi - lo) / (f_hi - f_lo)
     if not (lo <= x <= hi):
         x = 0.5 * (lo + hi)
-    neg_lo = f_lo < 0.0
+    safe, unsafe = (lo, hi) if f_lo < 0.0 else (hi, lo)
+    hops = 0
     for it in range(MAX_ROOT_ITERATIONS):
         f, df = evaluate(x, step, fn, w, dw)
-        if abs(f) <= noise:
+        safe, unsafe, x_next, done, hops = bracket_step(x, f, df, safe, unsafe, noise, xtol,
+                                                       hops)
+        if done:
             return x, it + 1, True
-        if (f < 0.0) == neg_lo:
-            lo = x
-        else:
-            hi = x
-        xn = newton_bisect_step(x, f, df, lo, hi)
-        if abs(xn - x) <= xtol or hi - lo <= xtol:
-            return xn, it + 1, True
-        x = xn
+        x = x_next
     return x, MAX_ROOT_ITERATIONS, False

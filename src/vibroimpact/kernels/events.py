@@ -20,12 +20,15 @@ Approaching a transversal crossing from below these steps converge quadratically
 
 import math
 
+import numpy as np
+
 from ._jit import inline_kernel, kernel
 from .decisions import GAP_NOISE, dot
 from .flight import flight_state, modal_acceleration
 
 MAX_ROOT_ITERATIONS = 200
 MAX_GRAZE_ITERATIONS = 40
+UNIT_ROUNDOFF = 2.0 ** -53
 
 
 @inline_kernel
@@ -113,34 +116,78 @@ def newton_bisect_step(x, f, df, lo, hi):
     return 0.5 * (lo + hi)
 
 
+@inline_kernel
+def bracket_step(x, f, df, safe, unsafe, noise, xtol, hops):
+    """One step of the root search of f on the bracket (safe: f <= 0 there, unsafe: f > 0);
+    returns (safe, unsafe, next x, done, hops).
+
+    Done when f(x) <= 0 and the root is within the target of x (the bracket, or Newton's
+    step, below it) and as close as float64 can tell: Newton's step below two rounding units
+    of f (unit = u S = noise u / GAP_NOISE) or below the spacing of the floats at x.  The
+    target is ``xtol``; once |f| is at its rounding level (``noise``) it is
+    max(xtol, unit / |f'|) -- near grazing (small f') that is the only limit float64 sets,
+    so time_rtol cannot hold there.  From a point that close on the unsafe side the next aims
+    one rounding unit past Newton's root, twice as far at each consecutive miss (``hops``),
+    so the search ends on the safe side, next to the root: an impact's state is never inside
+    the stop, a contact's exit never still in it.  When no float lies strictly inside the
+    bracket the next x is its safe end.
+    """
+    if f > 0.0 and x == safe:
+        return safe, unsafe, x, True, hops     # a re-evaluated safe end: nothing closer
+    if f <= 0.0:
+        safe = x
+    else:
+        unsafe = x
+    gap = abs(unsafe - safe)
+    unit = noise * (UNIT_ROUNDOFF / GAP_NOISE)
+    width = xtol
+    if abs(f) <= noise and df != 0.0:
+        width = max(xtol, unit / abs(df))
+    if f <= 0.0:
+        hops = 0
+        spacing = np.nextafter(abs(x), math.inf) - abs(x)
+        if gap <= width or -f <= min(width, max(2.0 * unit / abs(df), spacing)) * abs(df):
+            return safe, unsafe, x, True, hops
+    lo = min(safe, unsafe)
+    hi = max(safe, unsafe)
+    xn = 0.5 * (lo + hi)
+    if df != 0.0:
+        xn = x - f / df
+        if f > 0.0 and f <= max(noise, xtol * abs(df)):
+            past = xn + math.copysign(unit / abs(df) * 2.0 ** hops, safe - unsafe)
+            xn = past if past != xn else np.nextafter(xn, safe)
+            hops += 1
+        if not lo < xn < hi:
+            xn = 0.5 * (lo + hi)
+    if gap <= width or not lo < xn < hi:
+        xn = safe
+    return safe, unsafe, xn, False, hops
+
+
 @kernel
 def refine_gap_root(lo, hi, g_lo, g_hi, base, flight, phi_i, time_rtol, time_scale, eta_out,
                     deta_out):
     """Root of g in [lo, hi] (g_lo < 0 < g_hi) of the flight from ``base``, its state into
     (eta_out, deta_out); returns (time, ok, iterations).
 
-    Stops when Newton's step is below time_rtol (|t| + time_scale), or when |g| is at its own
-    rounding level (``gap_noise``).
+    Safeguarded Newton on the bracket (``bracket_step``): the time returned has g <= 0 and
+    is within time_rtol (|t| + time_scale) of the root, or, near grazing, within the
+    resolution of float64 g (the error is then about 4 u (1 + sum |phi_j eta_j|) / |g'|).
     """
     x = hi - g_hi * (hi - lo) / (g_hi - g_lo)
+    safe = lo
+    unsafe = hi
+    hops = 0
     for it in range(MAX_ROOT_ITERATIONS):
         flight_state(x - base.t, base.phase, base.eta, base.deta, flight, eta_out, deta_out)
         g = dot(phi_i, eta_out) - 1.0
-        if abs(g) <= gap_noise(phi_i, eta_out):
-            return x, True, it + 1     # at the rounding level of g itself
-        if g < 0.0:
-            lo = x
-        else:
-            hi = x
         dg = dot(phi_i, deta_out)
         xtol = time_rtol * (abs(x) + time_scale)
-        if dg > 0.0 and abs(g) <= xtol * dg:
-            return x, True, it + 1     # Newton's own step is below the tolerance
-        xn = newton_bisect_step(x, g, dg, lo, hi)
-        if hi - lo <= xtol:
-            flight_state(xn - base.t, base.phase, base.eta, base.deta, flight, eta_out, deta_out)
-            return xn, True, it + 2
-        x = xn
+        safe, unsafe, x_next, done, hops = bracket_step(x, g, dg, safe, unsafe,
+                                                       gap_noise(phi_i, eta_out), xtol, hops)
+        if done:
+            return x, True, it + 1
+        x = x_next
     return x, False, MAX_ROOT_ITERATIONS
 
 
