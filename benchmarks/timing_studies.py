@@ -90,7 +90,7 @@ def fig13_summary(ds):
     n_lo, n_hi = min(modes), max(modes)
     wall = ds.wall_time_median.isel(setting=0)
     rows, ratios = [], {}
-    for method in [str(m) for m in ds.method.values]:
+    for method in [str(m) for m in ds.solver.values]:
         for law in [str(v) for v in ds.law.values]:
             w = sel(wall, law=law, solver=method)
             st = sel(ds.status.isel(setting=0), law=law, solver=method)
@@ -112,7 +112,7 @@ def wp_summary(ds, target):
     n = int(ds.modes.values[0])
     out = {}
     exact_time = float(sel(ds.wall_time_median, law=law, modes=n, solver="exact").isel(setting=0))
-    for method in [str(m) for m in ds.method.values]:
+    for method in [str(m) for m in ds.solver.values]:
         t = sel(ds.wall_time_median, law=law, modes=n, solver=method).values
         e = sel(ds.impact_time_error, law=law, modes=n, solver=method).values
         ladder = [
@@ -120,6 +120,7 @@ def wp_summary(ds, target):
                  impact_time_error=float(e[r]),
                  energy_error=float(sel(ds.energy_error, law=law, modes=n, solver=method).values[r]),
                  missed_impacts=float(sel(ds.missed_impacts, law=law, modes=n, solver=method).values[r]),
+                 extra_impacts=float(sel(ds.extra_impacts, law=law, modes=n, solver=method).values[r]),
                  steps=int(sel(ds.steps, law=law, modes=n, solver=method).values[r]))
             for r in range(t.size) if np.isfinite(t[r])]
         reach, how = (exact_time, "reference") if method == "exact" else time_to_reach(t, e, target)
@@ -174,6 +175,7 @@ def main():
         t = m["time_to_target_s"]
         ladder = ", ".join(f"{r['setting'] or '-'}: {1e3 * r['wall_s']:.3g} ms {r['impact_time_error']:.1e}"
                            + (f" missed {int(r['missed_impacts'])}" if r["missed_impacts"] else "")
+                           + (f" extra {int(r['extra_impacts'])}" if r["extra_impacts"] else "")
                            for r in m["ladder"])
         shown = "not reached" if t is None else f"{1e3 * t:.3f} ms ({m['how']})"
         ratio = "" if m["over_exact"] is None else f"{m['over_exact']:.1f}"

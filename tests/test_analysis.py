@@ -190,3 +190,32 @@ def test_open_results_rejects_foreign_files(tmp_path):
     assert str(text) in str(err.value) and "\n" not in str(err.value)
     with pytest.raises(FileNotFoundError, match="not found"):
         vi.open_results(tmp_path / "missing.nc")
+
+
+# --------------------------------------------------------------------------- files of earlier versions
+
+
+def test_files_of_earlier_versions_open_with_todays_dimension_names(tmp_path):
+    """A simulation with a ``time`` dimension and a timing sweep with a ``method`` dimension
+    (as earlier versions wrote them) open with ``t`` and ``solver``; the data are untouched."""
+    scene = scene_from_dict({"beam": {"modes": 2}, "initial": {"velocity": [20.0]},
+                             "solver": {"t_end": 0.5}, "output": {"sample_dt": 0.05}})
+    sim = vi.simulate(scene)
+    write_netcdf(sim.rename(t="time"), tmp_path / "old_sim.nc")
+    text = ('kind = "timing"\n[beam]\nmodes = 1\n[initial]\nvelocity = [20.0]\n[solver]\n'
+            't_end = 0.3\n[sweep]\nmethods = ["exact"]\nrepeats = 1\nerror_samples = 10\n')
+    import tomllib
+
+    timing = run_sweep(sweep_from_dict(tomllib.loads(text), text=text, source="t.toml"))
+    write_netcdf(timing.rename(solver="method"), tmp_path / "old_timing.nc")
+
+    old_sim = vi.open_results(tmp_path / "old_sim.nc")
+    assert "t" in old_sim.dims and "time" not in old_sim.dims
+    np.testing.assert_array_equal(old_sim.w.sel(t=sim.t.values[3]).values, sim.w.values[3])
+    old_timing = vi.open_results(tmp_path / "old_timing.nc")
+    assert "solver" in old_timing.dims and "method" not in old_timing.dims
+    assert old_timing.impacts.sel(solver="exact").values.tolist() == \
+        timing.impacts.sel(solver="exact").values.tolist()
+    current = vi.open_results(tmp_path / "old_sim.nc")            # and today's files unchanged
+    write_netcdf(sim, tmp_path / "new_sim.nc")
+    assert set(vi.open_results(tmp_path / "new_sim.nc").dims) == set(current.dims)

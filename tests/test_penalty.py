@@ -143,7 +143,7 @@ def test_rk4_step_beyond_stability_is_refused_with_the_largest_stable_step():
     with pytest.raises(ValueError, match=r"stiffest contact mode.*largest stable dt is 1\.4e-06"):
         scene_from_dict({"obstacle": {"law": "penalty", "stiffness": 1e12},
                          "solver": {"method": "rk4", "dt": 1e-5}})
-    with pytest.raises(ValueError, match=r"solver\.dt.*required"):
+    with pytest.raises(ValueError, match=r"solver\.dt is not set: .*needs it"):
         scene_from_dict({"solver": {"method": "scan"}})
 
 

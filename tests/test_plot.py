@@ -408,7 +408,9 @@ def test_work_precision_floor_band():
         np.testing.assert_array_equal(
             dop.get_ydata(), ds.impact_time_error.sel(solver="dopri5").isel(law=0, modes=0).values)
         assert "shaded: below the error floor" in caption
-        assert not [ln for ln in fig.axes[1].get_lines() if ln.get_linestyle() == "--"]
+        floor_w = float(ds.energy_error_floor.isel(law=0, modes=0))      # the sweep's own floor
+        dashed_w = [ln for ln in fig.axes[1].get_lines() if ln.get_linestyle() == "--"]
+        assert [tuple(ln.get_ydata()) for ln in dashed_w] == [(floor_w, floor_w)]
         assert_print_ready(fig)
     finally:
         close(fig)

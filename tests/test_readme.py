@@ -4,8 +4,9 @@ Shell blocks are split at ``&&``; installs (venv, pip) are what CI itself runs, 
 commands need a cluster, and the test command would recurse, so those are skipped and
 listed in SKIPPED (a ``--scheduler`` address is replaced by ``--dask-local 1``).
 ``vibroimpact`` commands run through ``vibroimpact.cli.main`` in a
-scratch directory holding a copy of the shipped examples as ``sweeps/`` whose sweep sizes are cut down (fewer
-points and periods, one repeat); ``reproduce`` gets ``--quick``.  Python blocks are run
+scratch directory holding a copy of the shipped examples as ``sweeps/`` whose sweep sizes are
+cut down (fewer points and periods, one repeat); an example's name in a command stands for
+its cut-down copy; ``reproduce`` gets ``--quick``.  Python blocks are run
 with ``exec`` in the same directory, in order, sharing a namespace.
 """
 
@@ -18,6 +19,8 @@ import sys
 from pathlib import Path
 
 import pytest
+
+from vibroimpact import examples
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
@@ -74,6 +77,12 @@ def workdir(tmp_path_factory):
     return work
 
 
+def _shrunk(arg, workdir):
+    """A shipped example's name stands for its cut-down copy in the scratch ``sweeps/``."""
+    copy = workdir / "sweeps" / f"{arg}.toml"
+    return str(copy) if arg in examples.names() and copy.is_file() else arg
+
+
 def test_readme_has_the_two_commands_of_a_fresh_start():
     bash = blocks("bash")
     assert any("pip install" in b and "vibroimpact sweep" in b and "vibroimpact plot" in b for b in bash)
@@ -90,7 +99,7 @@ def test_every_readme_command_runs(workdir):
         argv = shlex.split(cmd)
         exe = argv[0]
         assert exe in ("vibroimpact", ".venv/bin/vibroimpact"), f"unexpected README command: {cmd}"
-        args = argv[1:]
+        args = [_shrunk(a, workdir) for a in argv[1:]]
         if args and args[0] == "reproduce" and "--quick" not in args:
             args.append("--quick")
         if "--scheduler" in args:        # the cluster of the README: a local one stands in

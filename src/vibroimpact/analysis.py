@@ -59,7 +59,24 @@ def open_results(path: str | os.PathLike[str]) -> xr.Dataset:
         raise ValueError(f"{name}: not a vibroimpact dataset (no 'vibroimpact_version' attribute "
                          "and no 'vibroimpact ...' title; expected a file written by "
                          "'vibroimpact simulate', 'sweep' or 'convergence')")
-    return ds
+    return current_names(ds)
+
+
+RENAMED_DIMENSIONS = {"timing": {"method": "solver"}, "simulation": {"time": "t"}}
+"""Dimensions renamed since earlier versions wrote them, by dataset kind (old -> new): a
+``method`` dimension shadowed ``Dataset.sel``'s own keyword, and CF reserves ``time`` for
+calendar time."""
+
+
+def current_names(ds: xr.Dataset) -> xr.Dataset:
+    """A dataset written by an earlier version with today's dimension names (the file itself
+    is left as it is); a current dataset is returned unchanged."""
+    try:
+        renames = RENAMED_DIMENSIONS.get(result_kind(ds), {})
+    except ValueError:
+        return ds
+    found = {old: new for old, new in renames.items() if old in ds.dims and new not in ds.dims}
+    return ds.rename(found) if found else ds
 
 
 def result_kind(ds: xr.Dataset) -> str:
@@ -128,7 +145,7 @@ def orbit_labels(ds: xr.Dataset) -> xr.DataArray:
         labels = labels.astype("<U1")
     return xr.DataArray(labels, dims=dims, coords=coords, name="orbit_label",
                         attrs={"long_name": "p/n: n impacts per orbit of p forcing periods "
-                                            "(empty: no orbit found)", "units": ""})
+                                            "(empty: no orbit found)"})
 
 
 def _paren_to_slash(label: str) -> str:

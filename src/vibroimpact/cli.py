@@ -19,7 +19,7 @@ EXIT_RUN_FAILED = 1
 DESCRIPTION = ("Simulate a pinned-pinned Euler-Bernoulli beam striking a rigid stop "
                "(impulse restitution, collocation or penalty impact laws), and sweep its "
                "parameters into netCDF datasets. Vyasarayani, McPhee & Birkett, J. Appl. Mech. "
-               "(2009).")
+               "77, 2010.")
 EPILOG = ("Run 'vibroimpact COMMAND --help' for a command's options. Scene and sweep files are "
           "TOML; the README lists every key, its default and the allowed values.")
 
@@ -241,7 +241,7 @@ def _plot(args):
 
 
 def _add_reproduce_parser(sub):
-    rep = sub.add_parser("reproduce", help="regenerate Figs. 4-13 of Vyasarayani et al. (2009): "
+    rep = sub.add_parser("reproduce", help="regenerate Figs. 4-13 of Vyasarayani et al. (2010): "
                          "datasets and PNGs")
     rep.add_argument("figures", nargs="*", metavar="FIGURE",
                      help="fig4 ... fig13 (default: all)")

@@ -42,6 +42,7 @@ import xarray as xr
 
 from . import examples, modal
 from .engine import prepare, run, simulate
+from .engine.dataset import file_attributes
 from .io import DIMENSIONLESS, atomic_write, cf_variable, write_netcdf
 from .plot import figure_of, pyplot
 from .plot.figure import WIDTH, caption_path, save_figure
@@ -64,7 +65,7 @@ PROFILE_POINTS = 401
 PROFILE_DELTA = 1e-9
 """Fig. 8: the state is sampled at t_impact (1 -/+ PROFILE_DELTA) (times >= 1; absolute below)."""
 
-PAPER = "Vyasarayani, McPhee & Birkett (J. Appl. Mech. 2009)"
+PAPER = "Vyasarayani, McPhee & Birkett (J. Appl. Mech. 77, 2010)"
 FREE = "free vibration, w(x,0) = -1.01 sin(πx), w'(x,0) = 0 (Eq. 29)"
 FORCED = "forced, F = 72 at x_f = 0.5, Ω = ω₁ = π² (Table 3), from rest"
 T, W, WDOT, E = r"time $t$", r"$w(x_i, t)$", r"$\dot w(x_i, t)$", r"energy $E$"
@@ -390,8 +391,10 @@ def _fig8(ctx):
         },
         coords={"case": ("case", np.array(cases, dtype=object), {"long_name": "impact law / collocation set"}),
                 "x": ("x", x, {"long_name": "position along the beam", "units": DIMENSIONLESS}),
-                "mode": ("mode", np.arange(1, n + 1), {"long_name": "mode number j"})},
-        attrs={"title": "Fig. 8: pre- and post-impact velocity distributions (first impact)",
+                "mode": ("mode", np.arange(1, n + 1), {"long_name": "mode number j",
+                                                       "units": DIMENSIONLESS})},
+        attrs={**file_attributes("Fig. 8: pre- and post-impact velocity distributions (first "
+                                 "impact)", "vibroimpact reproduce fig8"),
                "source": PAPER, "scenes": ", ".join(SCENES[n_][0] for n_ in names),
                "method": (f"engine sampled at t_impact (1 -/+ {PROFILE_DELTA:g}); "
                           "w'(x) = sum_j phi_j(x) eta_dot_j"),

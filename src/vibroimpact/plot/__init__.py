@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import os
 
+from ..analysis import current_names
 from ..io import read_netcdf
 from .bifurcation import bifurcation_1d, bifurcation_2d
 from .convergence import convergence_figure, plot_convergence
@@ -37,6 +38,7 @@ __all__ = ["plot_dataset", "plot_file", "figure_of", "plot_convergence", "pyplot
 
 def figure_of(ds):
     """(matplotlib Figure, caption) of a sweep, convergence or simulation dataset."""
+    ds = current_names(ds)
     kind = ds.attrs.get("kind")
     if kind is None and is_simulation(ds):
         kind = "simulation"

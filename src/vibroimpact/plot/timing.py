@@ -84,7 +84,7 @@ def _floor(ds, name, law, modes_index):
 def fig13(ds, plt):
     """Fig. 13: computation time against modes, one line per (law, method), setting 0.
 
-    The paper (Vyasarayani et al. 2009, Fig. 13) plots "normalized computation times" and
+    The paper (Vyasarayani et al. 2010, Fig. 13) plots "normalized computation times" and
     reads the penalty/impulse ratio off it ("nine times slower ... when nine modes are
     considered"); its text does not say what the times are divided by.  Here: by the time of
     the impulse law with the fewest modes for the fastest method there (named in the caption),
