@@ -94,7 +94,7 @@ def fig13_summary(ds):
         for law in [str(v) for v in ds.law.values]:
             w = sel(wall, law=law, solver=method)
             st = sel(ds.status.isel(setting=0), law=law, solver=method)
-            rows.append(dict(solver=method, law=law,
+            rows.append(dict(method=method, law=law,
                              settings=str(sel(ds.solver_settings, solver=method).values[0]),
                              wall_lo_s=float(sel(w, modes=n_lo)), wall_hi_s=float(sel(w, modes=n_hi)),
                              impacts_hi=int(sel(sel(ds.impacts.isel(setting=0), law=law, solver=method), modes=n_hi)),
