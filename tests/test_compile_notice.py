@@ -159,5 +159,5 @@ def test_a_log_file_gets_the_notice_once_without_redraws():
     time.sleep(3 * REFRESH_S)
     spinner.handle(_record("end", "compiled the things in 1.5 s"))
     text = log.getvalue()
-    assert text.count("vibroimpact: compiling the things: 0 s") == 1
-    assert text.endswith("vibroimpact: compiled the things in 1.5 s\n")
+    assert text == ("vibroimpact: compiling the things ...\n"
+                    "vibroimpact: compiled the things in 1.5 s\n")     # two plain lines, no redraw

@@ -115,12 +115,15 @@ class Spinner(logging.Handler):
     def _start(self, message):
         self._finish(None)
         stream = self.stream or sys.stderr
+        if not stream.isatty():             # a log or a pipe: the notice once, as a line
+            stream.write(f"vibroimpact: {message} ...\n")
+            stream.flush()
+            return
         self._bar = tqdm(total=None, file=stream, leave=False, dynamic_ncols=True,
                          bar_format="vibroimpact: {desc}: {elapsed_s:.0f} s", desc=message)
         self._stop.clear()
-        if stream.isatty():
-            self._thread = threading.Thread(target=self._tick, args=(self._bar,), daemon=True)
-            self._thread.start()
+        self._thread = threading.Thread(target=self._tick, args=(self._bar,), daemon=True)
+        self._thread.start()
 
     def _tick(self, bar):
         while not self._stop.wait(REFRESH_S):
