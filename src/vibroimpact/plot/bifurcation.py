@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..kernels.status import OK
-from ..quantities import DIMENSIONLESS_NOTE
+from ..quantities import DIMENSIONLESS_NOTE, parameter
 from .figure import DIRECTIONS, GREY, PALETTE, WIDTH, integer_ticks, stop_line
 from .labels import IMPACT_VELOCITY, STROBE_LABEL, axis_values, scene_title, scene_values
 
@@ -103,7 +103,9 @@ def _caption_1d(ds, values, path, directions, n_stopped):
                      "every point started from the scene's initial state")
     stopped = (f" {n_stopped} runs stopped early (e.g. max_impacts); their samples up to there "
                "are grey and a triangle marks them at the top." if n_stopped else "")
-    return (f"Bifurcation diagram against {path} of the forced beam with a stop ("
+    q = parameter(path)
+    against = q.long_name if q.long_name == path else f"the {q.long_name} {q.symbol}"
+    return (f"Bifurcation diagram against {against} of the forced beam with a stop ("
             f"{scene_title(values, omit=(path,), tex=False)}). Top: the displacement at the stop "
             f"w(x_i, t_n), sampled at forcing phase zero (t_n = 2πn/Ω) over the last "
             f"{a.get('record_periods', '?')} periods after {a.get('transient_periods', '?')} "
