@@ -197,7 +197,7 @@ def test_old_sweep_files_without_scene_attributes_take_the_title_from_scene_toml
 def test_caption_beside_the_png_not_inside(tmp_path, omega_sweep):
     path = plot_dataset(omega_sweep, tmp_path / "b.png", dpi=40)
     caption = (tmp_path / "b.txt").read_text(encoding="utf-8").strip()
-    assert caption.startswith("Bifurcation diagram against forcing.omega")
+    assert caption.startswith("Bifurcation diagram against the forcing frequency Ω")
     with Image.open(path) as im:
         assert im.text["Description"].strip() == caption
         assert im.size[0] == 7 * 40
