@@ -105,3 +105,16 @@ def test_a_run_that_ends_badly_exits_with_status_1_and_says_why(capsys, tmp_path
     assert code == EXIT_RUN_FAILED and out == ""
     assert "status nonfinite" in err and "non-finite" in err
     assert (tmp_path / "f.nc").exists()                   # the record of the failed run is kept
+
+
+def test_a_reader_that_stops_early_is_not_an_error(monkeypatch, capsys):
+    """``vibroimpact examples | head -1``: a closed pipe ends the command quietly, exit 0."""
+    import os
+
+    read_end, write_end = os.pipe()
+    os.close(read_end)                              # the reader has gone
+    with capsys.disabled(), open(write_end, "w", buffering=1) as closed_pipe:
+        monkeypatch.setattr("sys.stdout", closed_pipe)
+        code = main(["examples"])
+        monkeypatch.undo()
+    assert code == 0

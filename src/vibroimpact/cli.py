@@ -373,6 +373,9 @@ def main(argv=None):
     try:
         return {"simulate": _simulate, "sweep": _sweep, "plot": _plot, "reproduce": _cmd_reproduce,
                 "convergence": _cmd_convergence, "examples": _run_examples}[args.command](args)
+    except BrokenPipeError:          # the reader went away (| head): stop quietly
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except (ValueError, OSError) as exc:
         from .io import one_line
 
