@@ -17,6 +17,11 @@ from ..kernels.impact import LAW_CODES, PENALTY
 from ..scene import Scene
 from .contact import contact_system
 from .held import StickSystem, stick_system
+from .memo import IdentityCache
+
+MODEL_TABLES = ("beam", "obstacle", "forcing", "initial")
+"""The scene tables ``prepare`` reads: the solver and output settings do not shape a Model."""
+MODEL_CACHE_SIZE = 8
 
 @dataclass(frozen=True)
 class Model:
@@ -78,6 +83,7 @@ def prepare(scene: Scene, reduce: bool = True) -> Model:
     """Build the kernel arrays of a scene, dropping the modes nothing can excite.
 
     ``reduce=False`` keeps every mode (the tests check that both give the same result).
+    Reads only the tables in ``MODEL_TABLES``.
     """
     n = scene.beam.modes
     omega_all = modal.frequencies(n)
@@ -114,3 +120,15 @@ def prepare(scene: Scene, reduce: bool = True) -> Model:
         exponent=float(scene.obstacle.exponent),
         contact_damping=float(scene.obstacle.contact_damping),
     )
+
+
+_MODELS = IdentityCache(MODEL_CACHE_SIZE)
+
+
+def prepare_cached(scene: Scene) -> Model:
+    """``prepare(scene)``, built once per set of model tables (``MODEL_TABLES``, by identity)
+    and shared by the calls that follow: what ``simulate`` uses, so that repeated calls on one
+    scene, or on copies with other solver or output settings, skip the build.  The Model's
+    arrays are shared: read them, never write them."""
+    return _MODELS.get(tuple(getattr(scene, name) for name in MODEL_TABLES),
+                       lambda: prepare(scene))

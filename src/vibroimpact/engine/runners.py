@@ -13,7 +13,7 @@ from .closed_form import run_closed_form
 from .dataset import simulation_dataset
 from .drive import RunResult
 from .integrators import run_integrator
-from .model import Model, prepare
+from .model import Model, prepare_cached
 
 RUNNERS = {**dict.fromkeys(EXACT_METHODS, run_closed_form),
            **dict.fromkeys(INTEGRATOR_METHODS, run_integrator)}
@@ -40,7 +40,7 @@ def simulate(scene: Scene, t_end: float | None = None, method: str | None = None
         scene = with_value(scene, "solver.t_end", t_end)
     if method is not None:
         scene = with_value(scene, "solver.method", method)
-    model = prepare(scene)
+    model = prepare_cached(scene)
     t_end = scene.solver.t_end
     times = None
     if scene.output.sample_dt is not None:
