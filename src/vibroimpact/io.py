@@ -108,7 +108,13 @@ def cf_variable(dims, data, long_name, units=DIMENSIONLESS, *, scale=None, **att
     head = {"long_name": long_name, "units": units}
     if scale is not None:
         head["scale"] = scale
-    return xr.Variable(dims, data, {**head, **attrs})
+    return xr.Variable(dims, data, {**head, **attrs}, fastpath=plain_numeric(data))
+
+
+def plain_numeric(data) -> bool:
+    """A numeric numpy array as it is: xarray's conversion of data into a Variable leaves it
+    unchanged, so ``fastpath`` may skip it (most of the cost of a small variable)."""
+    return type(data) is np.ndarray and data.dtype.kind in "fiub"
 
 
 def cf_label(dims, data, long_name, **attrs) -> xr.Variable:
@@ -121,7 +127,7 @@ def cf_flags(dims, data, long_name, meanings: dict, **attrs) -> xr.Variable:
     a word, no blanks), no ``units``."""
     codes = sorted(meanings)
     data = np.asarray(data, dtype=np.int8)
-    return xr.Variable(dims, data, {
+    return xr.Variable(dims, data, fastpath=plain_numeric(data), attrs={
         "long_name": long_name,
         "flag_values": np.array(codes, dtype=np.int8),
         "flag_meanings": " ".join(meanings[c] for c in codes), **attrs})
