@@ -1,12 +1,19 @@
 """Build the simulation Dataset (docs/architecture.md, "Datasets") with CF-style units and
-long_name, from a RunResult read by record field name."""
+long_name, from a RunResult read by record field name.
+
+What depends on the scene alone (its attributes and TOML) or on the Model alone (the mode
+coordinate and its index, frequencies, flags) is built once and copied into each Dataset;
+the Dataset is put together directly (``assemble``): the public constructor's merge and
+alignment cost more than the whole run of a short simulation."""
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 import xarray as xr
+from xarray.indexes import PandasIndex
 
 from .. import modal
 from .._version import __version__
@@ -15,6 +22,7 @@ from ..kernels import status as st
 from ..kernels.records import IMPACT_COLUMNS, STICK_COLUMNS
 from ..quantities import DIMENSIONLESS_NOTE
 from ..scene import flatten_scene, scene_to_toml
+from .memo import IdentityCache
 
 IMPACT_VARIABLES = {      # name: (long_name, scale kind of quantities.SCALES)
     "impact_time": ("time of impact", "time"),
@@ -46,6 +54,8 @@ STICK_VARIABLES = {
                             "the end)", "force"),
 }
 MODE_SIMULATED = {0: "dropped", 1: "simulated"}
+HEADER_CACHE_SIZE = 8
+MODE_TABLE_CACHE_SIZE = 8
 
 
 def netcdf_attr(value):
@@ -76,72 +86,141 @@ def file_attributes(title: str, what: str) -> dict:
 
 def simulation_dataset(scene, model, result, sample_times=None):
     """Wrap a RunResult in the contract Dataset."""
-    imp = result.impacts
-    penalty = scene.obstacle.law == "penalty"
-    data_vars = {}
+    modes = mode_table(model)
+    variables = impact_variables(result.impacts, scene.obstacle.law == "penalty")
+    variables.update(mode_variables(modes, result))
+    variables.update(stick_variables(result.sticks))
+    coords = {"mode": (modes.coordinate(), modes.index)}
+    if sample_times is not None:
+        variables.update(sample_variables(model, result.samples, sample_times))
+        coords["t"] = (cf_variable(("t",), sample_times, "time of the sample", scale="time"),
+                       None)
+    attrs = scene_header(scene)
+    attrs.update(run_attributes(scene, model, modes, result))
+    return assemble(variables, coords, attrs)
+
+
+def impact_variables(imp, penalty: bool) -> dict:
+    """One variable per impact column (a penalty contact's own names and two more columns)."""
+    variables = {}
     for name, (long_name, scale) in IMPACT_VARIABLES.items():
         if penalty:
             long_name = PENALTY_NAMES.get(name, long_name)
-        data_vars[name] = cf_variable(("impact",), imp[:, IMPACT_COLUMNS[name]], long_name,
+        variables[name] = cf_variable(("impact",), imp[:, IMPACT_COLUMNS[name]], long_name,
                                       scale=scale)
     if penalty:
         for name, (long_name, scale) in CONTACT_VARIABLES.items():
-            data_vars[name] = cf_variable(("impact",), imp[:, IMPACT_COLUMNS[name]], long_name,
+            variables[name] = cf_variable(("impact",), imp[:, IMPACT_COLUMNS[name]], long_name,
                                           scale=scale)
-    n = model.n_modes
-    data_vars["eta_final"] = cf_variable(("mode",), result.eta, "modal displacement at the end of the run",
-                                         scale="displacement")
-    data_vars["eta_dot_final"] = cf_variable(("mode",), result.deta, "modal velocity at the end of the run",
-                                             scale="velocity")
-    data_vars["natural_frequency"] = cf_variable(("mode",), modal.frequencies(n), "natural frequency omega_j",
-                                                 scale="frequency")
-    active = np.zeros(n, dtype=np.int8)
-    active[model.active] = 1
-    data_vars["mode_simulated"] = cf_flags(("mode",), active, "whether the mode was simulated "
-                                           "or dropped as unexcitable", MODE_SIMULATED)
-    sticks = result.sticks
-    for name, (long_name, scale) in STICK_VARIABLES.items():
-        data_vars[name] = cf_variable(("stick",), sticks[:, STICK_COLUMNS[name]], long_name,
-                                      scale=scale)
-    coords = {"mode": ("mode", np.arange(1, n + 1), {"long_name": "mode number j", "units": DIMENSIONLESS})}
-    if sample_times is not None:
-        k = result.samples.shape[0]
-        na = model.active.size
-        eta = np.full((sample_times.size, na), np.nan)
-        deta = np.full((sample_times.size, na), np.nan)
-        eta[:k] = result.samples[:, :na]
-        deta[:k] = result.samples[:, na:]
-        data_vars["w"] = cf_variable(("t",), eta @ model.phi_impact, "displacement at the stop x_i",
-                                     scale="displacement")
-        data_vars["w_dot"] = cf_variable(("t",), deta @ model.phi_impact, "velocity at the stop x_i",
-                                         scale="velocity")
-        data_vars["energy"] = cf_variable(("t",), modal.energy(eta, deta, model.omega), "total modal energy",
-                                          scale="energy")
-        eta_all = np.zeros((sample_times.size, n))
-        deta_all = np.zeros((sample_times.size, n))
-        eta_all[:, model.active] = eta
-        deta_all[:, model.active] = deta
-        data_vars["eta"] = cf_variable(("t", "mode"), eta_all,
-                                       "modal displacement eta_j (0 for dropped modes)",
-                                       scale="displacement")
-        data_vars["eta_dot"] = cf_variable(("t", "mode"), deta_all,
-                                           "modal velocity eta_j' (0 for dropped modes)",
-                                           scale="velocity")
-        coords["t"] = ("t", sample_times, {"long_name": "time of the sample",
-                                                 "units": DIMENSIONLESS, "scale": "time"})
+    return variables
 
-    e_init = float(model.energy(model.eta0[model.active], model.deta0[model.active]))
-    e_final = float(modal.energy(result.eta, result.deta, modal.frequencies(n)))
+
+@dataclass(frozen=True)
+class ModeTable:
+    """What a simulation Dataset takes from its Model alone, built once per Model: the
+    ``mode`` coordinate's index (immutable, so shared), ω_j of every mode, which modes were
+    simulated, the dropped ones and the initial energy.  Its arrays are copied into each
+    Dataset, never shared with it."""
+
+    index: PandasIndex
+    frequencies: np.ndarray
+    simulated: np.ndarray        # int8 flags (MODE_SIMULATED)
+    dropped: np.ndarray          # int32 numbers of the dropped modes
+    energy_initial: float
+
+    @classmethod
+    def of(cls, model) -> ModeTable:
+        n = model.n_modes
+        simulated = np.zeros(n, dtype=np.int8)
+        simulated[model.active] = 1
+        index = PandasIndex.from_variables({"mode": mode_coordinate(n)}, options={})
+        return cls(index=index, frequencies=modal.frequencies(n), simulated=simulated,
+                   dropped=np.array(model.dropped, dtype=np.int32),
+                   energy_initial=float(model.energy(model.eta0[model.active],
+                                                     model.deta0[model.active])))
+
+    def coordinate(self) -> xr.Variable:
+        return mode_coordinate(self.frequencies.size)
+
+
+_MODE_TABLES = IdentityCache(MODE_TABLE_CACHE_SIZE)
+
+
+def mode_table(model) -> ModeTable:
+    return _MODE_TABLES.get((model,), lambda: ModeTable.of(model))
+
+
+def mode_variables(modes: ModeTable, result) -> dict:
+    """The final state, the natural frequencies and which modes were simulated."""
+    return {
+        "eta_final": cf_variable(("mode",), result.eta, "modal displacement at the end of the run",
+                                 scale="displacement"),
+        "eta_dot_final": cf_variable(("mode",), result.deta, "modal velocity at the end of the run",
+                                     scale="velocity"),
+        "natural_frequency": cf_variable(("mode",), modes.frequencies.copy(),
+                                         "natural frequency omega_j", scale="frequency"),
+        "mode_simulated": cf_flags(("mode",), modes.simulated.copy(), "whether the mode was "
+                                   "simulated or dropped as unexcitable", MODE_SIMULATED),
+    }
+
+
+def stick_variables(sticks) -> dict:
+    return {name: cf_variable(("stick",), sticks[:, STICK_COLUMNS[name]], long_name, scale=scale)
+            for name, (long_name, scale) in STICK_VARIABLES.items()}
+
+
+def mode_coordinate(n: int) -> xr.Variable:
+    return xr.Variable(("mode",), np.arange(1, n + 1),
+                       {"long_name": "mode number j", "units": DIMENSIONLESS})
+
+
+def sample_variables(model, samples, sample_times) -> dict:
+    """The time histories at the sample times (NaN past the last one reached): w and w' at
+    the stop, the modal energy, and every mode's state (0 for dropped modes)."""
+    n = model.n_modes
+    k = samples.shape[0]
+    na = model.active.size
+    eta = np.full((sample_times.size, na), np.nan)
+    deta = np.full((sample_times.size, na), np.nan)
+    eta[:k] = samples[:, :na]
+    deta[:k] = samples[:, na:]
+    eta_all = np.zeros((sample_times.size, n))
+    deta_all = np.zeros((sample_times.size, n))
+    eta_all[:, model.active] = eta
+    deta_all[:, model.active] = deta
+    return {
+        "w": cf_variable(("t",), eta @ model.phi_impact, "displacement at the stop x_i",
+                         scale="displacement"),
+        "w_dot": cf_variable(("t",), deta @ model.phi_impact, "velocity at the stop x_i",
+                             scale="velocity"),
+        "energy": cf_variable(("t",), modal.energy(eta, deta, model.omega), "total modal energy",
+                              scale="energy"),
+        "eta": cf_variable(("t", "mode"), eta_all, "modal displacement eta_j (0 for dropped modes)",
+                           scale="displacement"),
+        "eta_dot": cf_variable(("t", "mode"), deta_all,
+                               "modal velocity eta_j' (0 for dropped modes)", scale="velocity"),
+    }
+
+
+ENERGY_BALANCE_NOTE = (
+    "energy_residual = (E_final - E_initial - work_force + energy_lost) / "
+    "max(E_initial, E_final, |work_force|, energy_lost); work and damping are integrated "
+    "independently of the propagated state (Gauss-Legendre); energy_lost_impacts "
+    "includes the normal kinetic energy removed when the beam starts or ends sticking; "
+    "NaN when solver.energy_audit is off in a forced or damped scene")
+
+
+def run_attributes(scene, model, modes: ModeTable, result) -> dict:
+    """What one run reports: its status, counters and energy balance."""
+    e_init = modes.energy_initial
+    e_final = float(modal.energy(result.eta, result.deta, modes.frequencies))
     e_final += result.energy_stored      # a penalty spring still compressed at the end
     # (energy_final below includes it; the time series `energy` is the beam's modal energy)
     work = result.work_force
     lost = result.energy_lost + result.energy_damped
     scale = max(e_init, e_final, abs(work), lost, 1e-300)
     residual = (e_final - e_init - work + lost) / scale
-    attrs = file_attributes("vibroimpact simulation",
-                            f"simulation (method {scene.solver.method}, law {scene.obstacle.law})")
-    attrs.update(scene_attributes(scene))
-    attrs.update(
+    return dict(
         method=scene.solver.method,
         law=scene.obstacle.law,
         status=st.NAMES[result.status],
@@ -159,16 +238,48 @@ def simulation_dataset(scene, model, result, sample_times=None):
         energy_lost_damping=result.energy_damped,
         work_force=work,
         energy_residual=residual,
-        energy_balance_note=(
-            "energy_residual = (E_final - E_initial - work_force + energy_lost) / "
-            "max(E_initial, E_final, |work_force|, energy_lost); work and damping are integrated "
-            "independently of the propagated state (Gauss-Legendre); energy_lost_impacts "
-            "includes the normal kinetic energy removed when the beam starts or ends sticking; "
-            "NaN when solver.energy_audit is off in a forced or damped scene"),
+        energy_balance_note=ENERGY_BALANCE_NOTE,
         min_impact_velocity=result.min_impact_velocity if result.impacts_total else math.nan,
         grazing_margin=result.grazing_margin if math.isfinite(result.grazing_margin) else math.nan,
-        dropped_modes=np.array(model.dropped, dtype=np.int32),   # empty: none dropped
+        dropped_modes=modes.dropped.copy(),   # empty: none dropped
         unit_velocity=model.unit_velocity,
     )
-    return xr.Dataset(data_vars, coords=coords, attrs=attrs)
 
+
+def _scene_header(scene) -> dict:
+    attrs = file_attributes("vibroimpact simulation",
+                            f"simulation (method {scene.solver.method}, law {scene.obstacle.law})")
+    attrs.update(scene_attributes(scene))
+    return attrs
+
+
+_HEADERS = IdentityCache(HEADER_CACHE_SIZE)
+
+
+def scene_header(scene) -> dict:
+    """The attributes a simulation file starts with (``file_attributes``, then
+    ``scene_attributes``): built once per scene (by identity), a fresh copy per call."""
+    header = _HEADERS.get((scene,), lambda: _scene_header(scene))
+    return {key: value.copy() if isinstance(value, np.ndarray) else value
+            for key, value in header.items()}
+
+
+def assemble(variables: dict, coords: dict, attrs: dict) -> xr.Dataset:
+    """``xr.Dataset(variables, coords=..., attrs=attrs)`` for variables built here, whose
+    dimensions agree by construction: the same Dataset, built directly rather than merged
+    and aligned, which is most of the public constructor's cost for a few small variables
+    (xarray builds its own results this way).  ``coords``: name -> (its variable, its index
+    or None to build it as xarray does)."""
+    if not hasattr(xr.Dataset, "_construct_direct"):   # pragma: no cover - a future xarray
+        return xr.Dataset(variables, coords={k: v for k, (v, _) in coords.items()}, attrs=attrs)
+    everything = dict(variables)
+    indexes = {}
+    for name, (var, index) in coords.items():
+        if index is None:
+            index = PandasIndex.from_variables({name: var}, options={})
+        indexes[name] = index
+        everything[name] = index.create_variables({name: var})[name]
+    dims = {}
+    for var in everything.values():
+        dims.update(zip(var.dims, var.shape))
+    return xr.Dataset._construct_direct(everything, set(coords), dims, attrs, indexes)
