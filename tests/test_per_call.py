@@ -13,7 +13,7 @@ import vibroimpact as vi
 from vibroimpact.engine import dataset as dataset_module
 from vibroimpact.engine import prepare, run
 from vibroimpact.engine.memo import IdentityCache
-from vibroimpact.engine.model import MODEL_TABLES, prepare_cached
+from vibroimpact.engine.model import MODEL_TABLES, model_bytes, prepare_cached
 from vibroimpact.io import cf_flags, cf_variable
 from vibroimpact.scene import BOUNDARIES, scene_from_dict, valid_paths, with_value
 
@@ -197,6 +197,21 @@ def test_the_caches_are_bounded():
     for _ in range(20):
         prepare_cached(with_value(base_scene(), "beam.damping", 0.01))
     assert len(prepare_cached.__globals__["_MODELS"]) <= 8
+
+
+def test_the_cache_keeps_to_its_memory_budget():
+    cache = IdentityCache(10, weigh=len, budget=5)
+    keys = [object() for _ in range(4)]
+    for key, value in zip(keys, ("aa", "bb", "cc", "dddddd")):
+        cache.get((key,), lambda value=value: value)
+    assert len(cache) == 2          # "bb" + "cc"; "aa" evicted, "dddddd" too heavy to keep
+    assert cache.get((keys[1],), lambda: "rebuilt") == "bb"
+    assert cache.get((keys[3],), lambda: "rebuilt") == "rebuilt"
+    model = prepare(base_scene())
+    arrays = [model.active, model.omega, model.decay, model.omega_d, model.phi_impact,
+              model.modal_force, model.collocation, model.eta0, model.deta0, model.stick.touching,
+              model.stick.basis, model.stick.eta_star, model.stick.vectors, model.stick.matrices]
+    assert model_bytes(model) == sum(a.nbytes for a in arrays)
 
 
 @pytest.mark.parametrize("data", [np.linspace(0.0, 1.0, 5), np.arange(4),

@@ -8,7 +8,7 @@ held-beam or penalty-contact system.  The kernels never see a Scene.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -22,6 +22,9 @@ from .memo import IdentityCache
 MODEL_TABLES = ("beam", "obstacle", "forcing", "initial")
 """The scene tables ``prepare`` reads: the solver and output settings do not shape a Model."""
 MODEL_CACHE_SIZE = 8
+MODEL_CACHE_BYTES = 256 * 2**20
+"""The Models ``prepare_cached`` keeps: at most 8, and 256 MiB of arrays in all (a 2000-mode
+Model alone is ~80 MiB)."""
 
 @dataclass(frozen=True)
 class Model:
@@ -122,7 +125,13 @@ def prepare(scene: Scene, reduce: bool = True) -> Model:
     )
 
 
-_MODELS = IdentityCache(MODEL_CACHE_SIZE)
+def model_bytes(model: Model) -> int:
+    """The memory a Model's arrays take (its own and its held or contact system's)."""
+    parts = [getattr(part, f.name) for part in (model, model.stick) for f in fields(part)]
+    return sum(a.nbytes for a in parts if isinstance(a, np.ndarray))
+
+
+_MODELS = IdentityCache(MODEL_CACHE_SIZE, weigh=model_bytes, budget=MODEL_CACHE_BYTES)
 
 
 def prepare_cached(scene: Scene) -> Model:
