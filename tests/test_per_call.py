@@ -225,3 +225,12 @@ def test_cf_variable_fastpath_changes_nothing(data):
     assert fast.attrs == slow.attrs and fast.dims == slow.dims
     flags = cf_flags(("x",), np.asarray(data) > 0, "flags", {0: "no", 1: "yes"})
     assert flags.dtype == np.int8
+
+
+def test_assemble_refuses_dimensions_that_disagree():
+    coords = {"mode": (dataset_module.mode_coordinate(4), None)}
+    bad = {"eta_final": cf_variable(("mode",), np.zeros(3), "modal displacement")}
+    with pytest.raises(ValueError, match="mode has size 4, elsewhere 3"):
+        dataset_module.assemble(bad, coords, {})
+    with pytest.raises(ValueError):
+        public_constructor(bad, coords, {})

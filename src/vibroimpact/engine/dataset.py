@@ -265,11 +265,11 @@ def scene_header(scene) -> dict:
 
 
 def assemble(variables: dict, coords: dict, attrs: dict) -> xr.Dataset:
-    """``xr.Dataset(variables, coords=..., attrs=attrs)`` for variables built here, whose
-    dimensions agree by construction: the same Dataset, built directly rather than merged
-    and aligned, which is most of the public constructor's cost for a few small variables
-    (xarray builds its own results this way).  ``coords``: name -> (its variable, its index
-    or None to build it as xarray does)."""
+    """``xr.Dataset(variables, coords=..., attrs=attrs)``, the same Dataset built directly
+    (as xarray builds its own results) rather than merged and aligned, which is most of the
+    public constructor's cost for a few small variables.  ``coords``: name -> (its variable,
+    its index, or None to build it as xarray does).  The variables are taken as they are:
+    they must be fresh, as the constructor's shallow copies would be."""
     if not hasattr(xr.Dataset, "_construct_direct"):   # pragma: no cover - a future xarray
         return xr.Dataset(variables, coords={k: v for k, (v, _) in coords.items()}, attrs=attrs)
     everything = dict(variables)
@@ -280,6 +280,9 @@ def assemble(variables: dict, coords: dict, attrs: dict) -> xr.Dataset:
         indexes[name] = index
         everything[name] = index.create_variables({name: var})[name]
     dims = {}
-    for var in everything.values():
-        dims.update(zip(var.dims, var.shape))
+    for name, var in everything.items():
+        for dim, size in zip(var.dims, var.shape):
+            if dims.setdefault(dim, size) != size:    # what the public constructor checks
+                raise ValueError(f"{name}: dimension {dim} has size {size}, elsewhere "
+                                 f"{dims[dim]}")
     return xr.Dataset._construct_direct(everything, set(coords), dims, attrs, indexes)
