@@ -9,6 +9,8 @@ batches of ``--calls`` calls, the cases interleaved batch by batch:
 
 - ``simulate``: ``vibroimpact.simulate(scene)``, ``solver.energy_audit = false``;
 - ``simulate_audit``: the same with the audit on (the default);
+- ``simulate_t_end``: ``simulate(scene, t_end=1e-3)``, audit off: a new, validated scene per
+  call (``with_value``), so only the Model comes from the cache;
 - ``run``: ``engine.run(model, scene, t_end)`` (no Dataset, the model prepared beforehand);
 - the breakdown of ``simulate``: ``model`` (what simulate calls to get its Model: ``prepare``
   before the cache, ``prepare_cached`` after), ``prepare`` (uncached), ``dataset``
@@ -33,7 +35,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENE = ROOT / "src" / "vibroimpact" / "examples" / "bench_forced.toml"
-CASES = ("simulate", "simulate_audit", "run", "model", "prepare", "dataset")
+CASES = ("simulate", "simulate_audit", "simulate_t_end", "run", "model", "prepare", "dataset")
 PROBE = """\
 import json, statistics, time
 import vibroimpact as vi
@@ -50,6 +52,7 @@ model_of = getattr(runners, "prepare_cached", prepare)   # what simulate uses on
 cases = {{
     "simulate": lambda: vi.simulate(quiet),
     "simulate_audit": lambda: vi.simulate(audit),
+    "simulate_t_end": lambda: vi.simulate(quiet, t_end=1e-3),
     "run": lambda: run(model, quiet, 1e-3),
     "model": lambda: model_of(quiet),
     "prepare": lambda: prepare(quiet),
