@@ -8,7 +8,7 @@ held-beam or penalty-contact system.  The kernels never see a Scene.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -17,6 +17,14 @@ from ..kernels.impact import LAW_CODES, PENALTY
 from ..scene import Scene
 from .contact import contact_system
 from .held import StickSystem, stick_system
+from .memo import IdentityCache
+
+MODEL_TABLES = ("beam", "obstacle", "forcing", "initial")
+"""The scene tables ``prepare`` reads: the solver and output settings do not shape a Model."""
+MODEL_CACHE_SIZE = 8
+MODEL_CACHE_BYTES = 256 * 2**20
+"""The Models ``prepare_cached`` keeps: at most 8, and 256 MiB of arrays in all (a 2000-mode
+Model alone is ~80 MiB)."""
 
 @dataclass(frozen=True)
 class Model:
@@ -78,6 +86,7 @@ def prepare(scene: Scene, reduce: bool = True) -> Model:
     """Build the kernel arrays of a scene, dropping the modes nothing can excite.
 
     ``reduce=False`` keeps every mode (the tests check that both give the same result).
+    Reads only the tables in ``MODEL_TABLES``.
     """
     n = scene.beam.modes
     omega_all = modal.frequencies(n)
@@ -114,3 +123,21 @@ def prepare(scene: Scene, reduce: bool = True) -> Model:
         exponent=float(scene.obstacle.exponent),
         contact_damping=float(scene.obstacle.contact_damping),
     )
+
+
+def model_bytes(model: Model) -> int:
+    """The memory a Model's arrays take (its own and its held or contact system's)."""
+    parts = [getattr(part, f.name) for part in (model, model.stick) for f in fields(part)]
+    return sum(a.nbytes for a in parts if isinstance(a, np.ndarray))
+
+
+_MODELS = IdentityCache(MODEL_CACHE_SIZE, weigh=model_bytes, budget=MODEL_CACHE_BYTES)
+
+
+def prepare_cached(scene: Scene) -> Model:
+    """``prepare(scene)``, built once per set of model tables (``MODEL_TABLES``, by identity)
+    and shared by the calls that follow: what ``simulate`` uses, so that repeated calls on one
+    scene, or on copies with other solver or output settings, skip the build.  The Model's
+    arrays are shared: read them, never write them."""
+    return _MODELS.get(tuple(getattr(scene, name) for name in MODEL_TABLES),
+                       lambda: prepare(scene))
