@@ -34,10 +34,11 @@ def gauss_legendre_table(n_max=GAUSS_LEGENDRE_MAX_NODES):
     return x, w
 
 
-def driver_constants(model: Model, scene: Scene, audit: bool):
+def driver_constants(model: Model, scene: Scene, audit: bool, audit_quadrature: bool = False):
     """(modes, packed, stop, law, tolerances, quadrature): the named tuples ``run_exact``
     takes for a Model and the scene's solver settings (the Model's arrays, shared: kernels
-    only read them)."""
+    only read them).  ``audit_quadrature``: the audit's flight segments by Gauss-Legendre
+    quadrature instead of in closed form (the tests' cross-check)."""
     solver = scene.solver
     sk = model.stick
     gl_x, gl_w = gauss_legendre_table() if audit else (np.zeros((0, 0)),) * 2
@@ -54,16 +55,18 @@ def driver_constants(model: Model, scene: Scene, audit: bool):
                    chatter_velocity=float(solver.chatter_velocity_tol),
                    grazing_window=float(solver.grazing_window),
                    scan_dt=float(solver.dt) if solver.method == "scan" else 0.0),
-        Quadrature(nodes=gl_x, weights=gl_w),
+        Quadrature(nodes=gl_x, weights=gl_w, closed_form=not audit_quadrature),
     )
 
 
 def run_closed_form(model: Model, scene: Scene, t_end: float, *, eta=None, deta=None,
                     t_start=0.0, t_record=0.0, sample_times=None, max_impacts=None,
-                    energy_audit=None) -> RunResult:
-    """Run ``exact`` (or ``scan``) from (eta, deta) at t_start to t_end; see ``engine.run``."""
+                    energy_audit=None, audit_quadrature=False) -> RunResult:
+    """Run ``exact`` (or ``scan``) from (eta, deta) at t_start to t_end; see ``engine.run``
+    (``audit_quadrature``: see ``driver_constants``)."""
     audit = scene.solver.energy_audit if energy_audit is None else bool(energy_audit)
-    modes, packed, stop, law, tolerances, quadrature = driver_constants(model, scene, audit)
+    modes, packed, stop, law, tolerances, quadrature = driver_constants(model, scene, audit,
+                                                                        audit_quadrature)
 
     def call(e, d, t, times, samples, buf, stick_buf, impacts_left, steps_left, counters):
         limits = Limits(t_start=float(t), t_end=float(t_end), t_record=float(t_record),
