@@ -14,8 +14,8 @@ import math
 
 import numpy as np
 
-from ._jit import kernel
-from .audit_forms import (E_ATOM, J_ATOM, PSI_MAX, RESONANT, forced_integral, h_phi1,
+from ._jit import inline_kernel, kernel
+from .audit_forms import (J_ATOM, PSI_MAX, RESONANT, exp_dd, h_phi1, h_phi1_inv,
                           quadratic_integral)
 from .exact_state import CONTACT, EXIT, HELD, RELEASE, Audit
 from .flight import flight_state, forcing_phase
@@ -24,152 +24,182 @@ from .stick import stick_propagate, stick_state
 NEAR_CRITICAL = 1e-2     # omega_d / omega below which a flight segment uses the quadrature
 
 
-@kernel
-def audit_segment(audit, t_hi, phase, base, t_stop, flight, system, quad, buf, steps_left):
+@inline_kernel
+def audit_to(audit, t_hi, phase, base, t_stop, flight, system, quad, buf, steps_left, table):
     """Add the segment [audit.done, t_hi] that ends in ``phase`` to the audit; returns the new
-    ``Audit``.
-
-    Ending in RELEASE or EXIT (or the run ending while HELD or in CONTACT), the segment is on
-    the stop since t_stop; else in flight from ``base``.  Its evaluations count against the
-    steps left; a segment over that budget ends the audit (NaN work and dissipation) rather
-    than the run."""
+    ``Audit``.  A flight segment from the flight base goes straight to the closed form (a call
+    with few, small arguments: passing the driver's named tuples costs more than the
+    integrals); every other segment to ``audit_segment``."""
     on_stop = phase == RELEASE or phase == EXIT or phase == HELD or phase == CONTACT
-    if not on_stop and quad.closed_form and _closed_form_applies(flight):
+    if (not on_stop and audit.done == base.t and quad.closed_form
+            and table.shape[1] == flight.omega.shape[0]):
         if t_hi <= audit.done:
             return audit
-        pw, pd = flight_audit(audit.done, t_hi, base, flight, buf)
+        pw, pd = flight_audit(t_hi - base.t, base.phase, base.eta, base.deta, table,
+                              flight.forcing_omega, flight.forced)
         return Audit(True, t_hi, audit.evaluations, audit.work + pw, audit.damped + pd)
-    pw, pd, evals = _segment_power(audit.done, t_hi, on_stop, base, t_stop, flight, system, quad,
+    return audit_segment(audit, t_hi, phase, base, t_stop, flight, system, quad, buf,
+                         steps_left, table)
+
+
+@kernel
+def audit_segment(audit, t_hi, phase, base, t_stop, flight, system, quad, buf, steps_left,
+                  table):
+    """``audit_to`` for any segment: a flight segment in closed form from the state at its
+    start (propagated from the flight base) where ``table`` (``audit_table``) is not empty and
+    ``quad.closed_form``; else, and on the stop, by quadrature.
+
+    Ending in RELEASE or EXIT (or the run ending while HELD or in CONTACT), the segment is on
+    the stop since t_stop; else in flight from ``base``.  The quadrature's evaluations count
+    against the steps left; a segment over that budget ends the audit (NaN work and
+    dissipation) rather than the run."""
+    on_stop = phase == RELEASE or phase == EXIT or phase == HELD or phase == CONTACT
+    t_lo = audit.done
+    if not on_stop and quad.closed_form and table.shape[1] == flight.omega.shape[0]:
+        if t_hi <= t_lo:
+            return audit
+        eta = buf.scratch_eta
+        deta = buf.scratch_deta
+        flight_state(t_lo - base.t, base.phase, base.eta, base.deta, flight, eta, deta)
+        pw, pd = flight_audit(t_hi - t_lo, forcing_phase(flight.forcing_omega, t_lo), eta, deta,
+                              table, flight.forcing_omega, flight.forced)
+        return Audit(True, t_hi, audit.evaluations, audit.work + pw, audit.damped + pd)
+    pw, pd, evals = _segment_power(t_lo, t_hi, on_stop, base, t_stop, flight, system, quad,
                                    buf, steps_left - audit.evaluations)
     if evals < 0:
         return Audit(False, t_hi, audit.evaluations, math.nan, math.nan)
     return Audit(True, t_hi, audit.evaluations + evals, audit.work + pw, audit.damped + pd)
 
 
+AUDIT_ROWS = 8    # audit_table rows: omega, a, omega_d, b, inv1, inv2, dist1, dist2 (Flight's)
+
+
 @kernel
-def _closed_form_applies(flight):
-    """Whether every mode is far enough from critical damping for the closed form."""
-    for j in range(flight.omega.shape[0]):
+def audit_table(flight):
+    """The per-mode constants of ``flight_audit`` as one complex (AUDIT_ROWS, n) array (one
+    array to pass, not eight); no columns where a mode is so close to critical damping
+    (omega_d < NEAR_CRITICAL omega) that its two exponentials cancel: quadrature then."""
+    n = flight.omega.shape[0]
+    for j in range(n):
         if not flight.omega_d[j] >= NEAR_CRITICAL * flight.omega[j]:
-            return False
-    return True
+            return np.zeros((AUDIT_ROWS, 0), dtype=np.complex128)
+    table = np.empty((AUDIT_ROWS, n), dtype=np.complex128)
+    for j in range(n):
+        table[0, j] = flight.omega[j]
+        table[1, j] = flight.decay[j]
+        table[2, j] = flight.omega_d[j]
+        table[3, j] = flight.b[j]
+        table[4, j] = flight.inv1[j]
+        table[5, j] = flight.inv2[j]
+        table[6, j] = flight.dist1[j]
+        table[7, j] = flight.dist2[j]
+    return table
 
 
 @kernel
-def flight_audit(t_lo, t_hi, base, flight, buf):
-    """(work, damped) over the flight segment [t_lo, t_hi] in closed form, from the state at
-    t_lo (propagated from the flight base).
+def flight_audit(length, phase, eta, deta, table, omega_f, forced_beam):
+    """(work, damped) over a flight segment of the given length in closed form, from the
+    state (eta, eta') at its start and the forcing phase e^{i Omega t0} there.
 
     Per mode, eta_j' = Re(A e^{mu h} + c1 J(mu, i Omega) + c2 J(conj mu, i Omega)) with
-    mu = -a + i omega_d.  Where both J are far from resonance on this segment they are
-    expanded, eta_j' = Re(alpha e^{mu h} + gamma e^{i Omega h}), and the integrals take the
-    exponentials of the segment end, e^{mu H} and e^{i Omega H}, multiplied together
-    (``_fast_mode``); otherwise the mode's atoms go through the general series
-    (``_resonant_mode``)."""
-    length = t_hi - t_lo
-    eta = buf.scratch_eta
-    deta = buf.scratch_deta
-    flight_state(t_lo - base.t, base.phase, base.eta, base.deta, flight, eta, deta)
-    omega_f = flight.forcing_omega
-    phase = forcing_phase(omega_f, t_lo)
+    mu = -a + i omega_d.  A Duhamel term far from resonance on this segment (|d| H >=
+    RESONANT, d = mu - i Omega or conj mu - i Omega) is expanded into its exponentials, so that
+    eta_j' = Re(alpha e^{mu h} + gamma e^{i Omega h}) plus the J kept whole; the integrals of
+    exponentials take e^{mu H} and e^{i Omega H} multiplied together."""
+    w = 1j * omega_f
     e_w = complex(math.cos(omega_f * length), math.sin(omega_f * length))
-    g_2w = h_phi1(2j * omega_f, e_w * e_w, length)
+    g_2w = h_phi1(2.0 * w, e_w * e_w, length)
     inner = 0.0 + 0.0j         # sum_j b_j (...): work = Re(-i phase inner) / 2
-    work = 0.0
     damped = 0.0
     for j in range(eta.shape[0]):
-        a = flight.decay[j]
-        wd = flight.omega_d[j]
-        om = flight.omega[j]
+        a = table[1, j].real
+        wd = table[2, j].real
+        om = table[0, j].real
+        b = table[3, j].real
+        inv1 = table[4, j]
+        inv2 = table[5, j]
+        dist1 = table[6, j].real
+        dist2 = table[7, j].real
         mu = complex(-a, wd)
-        hom = complex(deta[j], (a * deta[j] + om * om * eta[j]) / wd)
-        forced = flight.forced and flight.b[j] != 0.0
+        mub = mu.conjugate()
+        alpha = complex(deta[j], (a * deta[j] + om * om * eta[j]) / wd)
+        gamma = 0.0j
         c1 = 0.0j
         c2 = 0.0j
+        forced = forced_beam and b != 0.0
         if forced:
-            scale = -0.5 * flight.b[j] / wd
+            scale = -0.5 * b / wd
             c1 = scale * phase * mu
-            c2 = -scale * phase * mu.conjugate()
-        if forced and (flight.dist1[j] * length < RESONANT or
-                       flight.dist2[j] * length < RESONANT):
-            pw, pd = _resonant_mode(j, hom, c1, c2, mu, phase, length, flight)
-            work += pw
-            damped += pd
-            continue
-        alpha = hom
-        gamma = 0.0j
-        if forced:
-            k1 = c1 * flight.inv1[j]
-            k2 = c2 * flight.inv2[j]
-            alpha = hom + k1 + k2.conjugate()
-            gamma = -(k1 + k2)
+            c2 = -scale * phase * mub
+        res1 = forced and dist1 * length < RESONANT
+        res2 = forced and dist2 * length < RESONANT
+        if forced and not res1:
+            k1 = c1 * inv1
+            alpha += k1
+            gamma -= k1
+        if forced and not res2:
+            k2 = c2 * inv2
+            alpha += k2.conjugate()
+            gamma -= k2
         e_mu = math.exp(-a * length) * complex(math.cos(wd * length), math.sin(wd * length))
-        pw, pd = _fast_mode(alpha, gamma, mu, a, e_mu, e_w, g_2w, omega_f, forced, length)
-        inner += flight.b[j] * pw
-        damped += pd
-    if flight.forced:
-        work += 0.5 * (-1j * phase * inner).real
-    return work, damped
-
-
-@kernel
-def _fast_mode(alpha, gamma, mu, a, e_mu, e_w, g_2w, omega_f, forced, length):
-    """(work integrand's complex sum, dissipation) of one mode with velocity
-    Re(alpha e^{mu h} + gamma e^{i Omega h}) on [0, H]:
-    int sin . v = Re(-i phase [alpha G(mu + iW) + gamma G(2iW) + conj(alpha) G(conj mu + iW)
-    + conj(gamma) H]) / 2 and 2a int v^2 = a Re(V^2 + V conj V) integrated, G(z) = int e^{zh}."""
-    pw = 0.0j
-    pd = 0.0
-    if forced:
-        g_mw = h_phi1(mu + 1j * omega_f, e_mu * e_w, length)
-        g_bw = h_phi1(mu.conjugate() + 1j * omega_f, e_mu.conjugate() * e_w, length)
-        pw = alpha * g_mw + gamma * g_2w + alpha.conjugate() * g_bw + gamma.conjugate() * length
-    if a > 0.0:
-        g_2mu = h_phi1(2.0 * mu, e_mu * e_mu, length)
-        g_re = h_phi1(complex(-2.0 * a, 0.0), complex(abs(e_mu) ** 2, 0.0), length)
-        acc = alpha * alpha * g_2mu + alpha * alpha.conjugate() * g_re
+        # 1/(mu + iW) = conj(inv2), 1/(conj mu + iW) = conj(inv1): no division here
+        g_mw = h_phi1_inv(mu + w, e_mu * e_w, inv2.conjugate(), dist2, length)
+        g_bw = h_phi1_inv(mub + w, e_mu.conjugate() * e_w, inv1.conjugate(), dist1, length)
         if forced:
-            acc += (2.0 * alpha * gamma * g_mw + gamma * gamma * g_2w
-                    + 2.0 * alpha * gamma.conjugate() * g_bw.conjugate()
-                    + gamma * gamma.conjugate() * length)
-        pd = a * acc.real
-    return pw, pd
+            # int e^{i W h} against each atom and its conjugate; J(l, s) conj is J(conj l, -s)
+            pw = (alpha * g_mw + gamma * g_2w + alpha.conjugate() * g_bw
+                  + gamma.conjugate() * length)
+            hh = length * length
+            if res1:
+                pw += hh * (c1 * exp_dd(2.0 * w, mu - w, length)
+                            + c1.conjugate() * exp_dd(0.0j, mub + w, length))
+            if res2:
+                pw += hh * (c2 * exp_dd(2.0 * w, mub - w, length)
+                            + c2.conjugate() * exp_dd(0.0j, mu + w, length))
+            inner += b * pw
+        if a > 0.0:
+            if res1 or res2:
+                damped += _resonant_damping(alpha, gamma, c1, c2, res1, res2, mu, w, a, length)
+            else:
+                damped += _fast_damping(alpha, gamma, mu, a, e_mu, g_mw, g_bw, g_2w, length)
+    if not forced_beam:
+        return 0.0, damped
+    return 0.5 * (-1j * phase * inner).real, damped
+
+
+@inline_kernel
+def _fast_damping(alpha, gamma, mu, a, e_mu, g_mw, g_bw, g_2w, length):
+    """2a int v^2 for v = Re(V), V = alpha e^{mu h} + gamma e^{i W h}: a Re(int V^2 + V conj V),
+    with G(z) = int_0^H e^{zh} given for mu + iW (g_mw), conj mu + iW (g_bw), 2iW (g_2w)."""
+    g_2mu = h_phi1(2.0 * mu, e_mu * e_mu, length)
+    g_re = h_phi1(complex(-2.0 * a, 0.0), complex(abs(e_mu) ** 2, 0.0), length)
+    acc = (alpha * alpha * g_2mu + 2.0 * alpha * gamma * g_mw + gamma * gamma * g_2w
+           + alpha * alpha.conjugate() * g_re + 2.0 * alpha * gamma.conjugate() * g_bw.conjugate()
+           + gamma * gamma.conjugate() * length)
+    return a * acc.real
 
 
 @kernel
-def _resonant_mode(j, hom, c1, c2, mu, phase, length, flight):
-    """(work, dissipation) of mode j when a Duhamel term is near resonance on this segment:
-    that term stays a J atom, the others are expanded into exponentials."""
-    coef = np.zeros(5, dtype=np.complex128)
-    kind = np.zeros(5, dtype=np.int64)
-    lam = np.zeros(5, dtype=np.complex128)
-    sig = np.zeros(5, dtype=np.complex128)
+def _resonant_damping(alpha, gamma, c1, c2, res1, res2, mu, w, a, length):
+    """2a int v^2 for v = Re(alpha e^{mu h} + gamma e^{i W h} + c1 J(mu, iW) + c2 J(conj mu, iW))
+    with the J kept whole where resonant (res1, res2): the general atom integrals."""
+    coef = np.zeros(4, dtype=np.complex128)
+    kind = np.zeros(4, dtype=np.int64)
+    lam = np.zeros(4, dtype=np.complex128)
+    sig = np.zeros(4, dtype=np.complex128)
     psi = np.empty(PSI_MAX + 1, dtype=np.complex128)
-    w = 1j * flight.forcing_omega
-    coef[0] = hom
+    coef[0] = alpha
     lam[0] = mu
-    lam[1] = mu.conjugate()
-    lam[2] = w
-    count = 3
-    for c, rate, inv, dist in ((c1, mu, flight.inv1[j], flight.dist1[j]),
-                               (c2, mu.conjugate(), flight.inv2[j], flight.dist2[j])):
-        if dist * length < RESONANT:
-            coef[count] = c
-            kind[count] = J_ATOM
-            lam[count] = rate
-            sig[count] = w
-            count += 1
-        else:
-            k = 0 if rate == mu else 1
-            coef[k] += c * inv
-            coef[2] -= c * inv
-    work = flight.b[j] * forced_integral(coef, kind, lam, sig, count, phase,
-                                         flight.forcing_omega, length, psi)
-    damped = 0.0
-    if flight.decay[j] > 0.0:
-        damped = quadratic_integral(coef, kind, lam, sig, count, 2.0 * flight.decay[j], length,
-                                    psi)
-    return work, damped
+    coef[1] = gamma
+    lam[1] = w
+    count = 2
+    if res1:
+        coef[count], kind[count], lam[count], sig[count] = c1, J_ATOM, mu, w
+        count += 1
+    if res2:
+        coef[count], kind[count], lam[count], sig[count] = c2, J_ATOM, mu.conjugate(), w
+        count += 1
+    return quadratic_integral(coef, kind, lam, sig, count, 2.0 * a, length, psi)
 
 
 @kernel

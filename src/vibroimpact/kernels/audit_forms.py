@@ -5,7 +5,7 @@ included).  The energy audit (audit.py) writes each modal velocity as Re of a su
 atoms; work and dissipation are then sums of these integrals.
 
     int E(a) E(b)   = H phi1((a + b) H)
-    int E(a) J(l,s) = H^2 sum_n d^n/(n+1)! psi_{n+1}(x),            d = (l - s) H, x = (a + s) H
+    int E(a) J(l,s) = H^2 exp[0, x, x + d],                  d = (l - s) H, x = (a + s) H
     int J J         = H^3 sum_{n,m} d1^n d2^m/((n+1)!(m+1)!) psi_{n+m+2}(x),  x = (s1 + s2) H
 
 with psi_p(x) = int_0^1 u^p e^{x u} du.  A J is kept as a J only where |d| < RESONANT (then the
@@ -35,6 +35,14 @@ def h_phi1(z, e_z, length):
     if abs(zh.real) + abs(zh.imag) < PHI1_SERIES_RADIUS:
         return length * _phi1_series(zh)
     return (e_z - 1.0) / z
+
+
+@inline_kernel
+def h_phi1_inv(z, e_z, inv_z, size, length):
+    """``h_phi1`` given also 1/z (0 where z = 0) and |z|: no division."""
+    if size * length < PHI1_SERIES_RADIUS:
+        return length * _phi1_series(z * length)
+    return (e_z - 1.0) * inv_z
 
 
 @kernel
@@ -82,17 +90,34 @@ def pair_integral(kind1, l1, s1, kind2, l2, s2, length, psi):
             p1 = p1 * d1 / (n + 2)
         return length * length * length * total
     if kind1 == J_ATOM:                 # E . J with the exponential first
-        a, lam, sig = l2, l1, s1
-    else:
-        a, lam, sig = l1, l2, s2
-    psi_table((a + sig) * length, psi)
-    d = (lam - sig) * length
-    total = 0.0 + 0.0j
-    pn = 1.0 + 0.0j
-    for n in range(SERIES_TERMS):
-        total += pn * psi[n + 1]
-        pn = pn * d / (n + 2)
-    return length * length * total
+        return length * length * exp_dd(l2 + s1, l1 - s1, length)
+    return length * length * exp_dd(l1 + s2, l2 - s2, length)
+
+
+@inline_kernel
+def exp_dd(u, v, length):
+    """exp[0, x, x + d] = (phi1(x + d) - phi1(x)) / d for x = u H, d = v H, |d| < RESONANT:
+    for |x| >= 2, (x e^x phi1(d) - e^x + 1) / (x (x + d)) (no cancellation there: checked to
+    ~20 eps against extended precision); else the series sum_k h_k(x, x + d) / (k + 2)!,
+    h_k the complete symmetric polynomials."""
+    x = u * length
+    d = v * length
+    y = x + d
+    if abs(x) >= 2.0:
+        ex = np.exp(x)
+        return (x * ex * _phi1_series(d) - ex + 1.0) / (x * y)
+    size = max(abs(x), abs(y))
+    terms = 14 if size <= 0.25 else (20 if size <= 1.0 else 25)   # (k+1) size^k/(k+2)! < 1e-17
+    h = 1.0 + 0.0j
+    yk = 1.0 + 0.0j
+    term = 0.5
+    total = 0.5 + 0.0j
+    for k in range(1, terms):
+        yk = yk * y
+        h = x * h + yk
+        term = term / (k + 2)
+        total += h * term
+    return total
 
 
 @kernel

@@ -43,7 +43,7 @@ import numpy as np
 from . import records as rec
 from . import status as st
 from ._jit import inline_kernel, kernel
-from .audit import audit_segment
+from .audit import audit_table, audit_to
 from .borrowed import borrowed
 from .decisions import decision_status, dot
 from .exact_state import (CONTACT, DECISION, EVENT, FLIGHT, HELD, RELEASE, Audit, Bounces,
@@ -69,7 +69,7 @@ def run_exact(modes, packed, stop, law, tol, quad, limits, out, eta, deta):
     sign test at their ends (the ``scan`` method).
     """
     owned = _setup(modes, packed, eta, deta)
-    flight, system, buf = borrowed(owned)
+    flight, system, buf, table = borrowed(owned)
     stop = borrowed(stop)
     law = borrowed(law)
     quad = borrowed(quad)
@@ -116,8 +116,8 @@ def run_exact(modes, packed, stop, law, tol, quad, limits, out, eta, deta):
             if samples_due(k, t_event, out):
                 k = write_flight_samples(k, t_event, base, flight, out)
             if audit.on:
-                audit = audit_segment(audit, t_event, phase, base, t_event, flight, system,
-                                      quad, buf, limits.max_steps - steps)
+                audit = audit_to(audit, t_event, phase, base, t_event, flight, system,
+                                 quad, buf, limits.max_steps - steps, table)
             if law.penalty:
                 base, point, contact = enter_contact(flight, stop, system, buf, out, point,
                                                      t_event)
@@ -131,8 +131,8 @@ def run_exact(modes, packed, stop, law, tol, quad, limits, out, eta, deta):
             if status != st.OK:
                 break
             if audit.on:
-                audit = audit_segment(audit, point.t, phase, base, point.t, flight, system,
-                                      quad, buf, limits.max_steps - steps)
+                audit = audit_to(audit, point.t, phase, base, point.t, flight, system,
+                                 quad, buf, limits.max_steps - steps, table)
             base, point, held, phase = decide_contact(flight, stop, law, system, buf, out,
                                                       point, bounces, held, decisions)
         elif phase == HELD:
@@ -142,8 +142,8 @@ def run_exact(modes, packed, stop, law, tol, quad, limits, out, eta, deta):
                 k = write_stop_samples(k, t_event, base, flight, system, held.start, buf, out)
         elif phase == RELEASE:
             if audit.on:
-                audit = audit_segment(audit, t_event, phase, base, held.start, flight, system,
-                                      quad, buf, limits.max_steps - steps)
+                audit = audit_to(audit, t_event, phase, base, held.start, flight, system,
+                                 quad, buf, limits.max_steps - steps, table)
             base, point, phase = release(flight, stop, system, t_end, buf, out, base, point,
                                          held, t_event, y_event)
         elif phase == CONTACT:
@@ -154,8 +154,8 @@ def run_exact(modes, packed, stop, law, tol, quad, limits, out, eta, deta):
                                        out)
         else:                  # EXIT
             if audit.on:
-                audit = audit_segment(audit, t_event, phase, base, contact.start, flight, system,
-                                      quad, buf, limits.max_steps - steps)
+                audit = audit_to(audit, t_event, phase, base, contact.start, flight, system,
+                                 quad, buf, limits.max_steps - steps, table)
             base, point, phase, status = leave_contact(flight, stop, law, system, limits, buf,
                                                        out, base, point, contact, t_event,
                                                        y_event)
@@ -170,8 +170,8 @@ def run_exact(modes, packed, stop, law, tol, quad, limits, out, eta, deta):
         on_stop_state(t_a, base, flight, system, t_stop, buf.z_base, buf.z_trial, buf.eta,
                       buf.deta)
     if audit.on and t_a > audit.done:
-        audit = audit_segment(audit, t_a, phase, base, t_stop, flight, system, quad, buf,
-                              limits.max_steps - steps)
+        audit = audit_to(audit, t_a, phase, base, t_stop, flight, system, quad, buf,
+                         limits.max_steps - steps, table)
     stored = 0.0
     if law.penalty and on_stop:
         pen = dot(stop.phi, buf.eta) - 1.0
@@ -191,7 +191,7 @@ def run_exact(modes, packed, stop, law, tol, quad, limits, out, eta, deta):
 
 @inline_kernel
 def _setup(modes, packed, eta, deta):
-    """(Flight, StopSystem, Buffers) of a call starting from (eta, deta)."""
+    """(Flight, StopSystem, Buffers, the audit's table) of a call starting from (eta, deta)."""
     flight = flight_model(modes)
     system = stick_model(packed, modes.forcing_omega, modes.forced)
     n = eta.shape[0]
@@ -200,4 +200,4 @@ def _setup(modes, packed, eta, deta):
                   np.empty(n), np.empty(n), np.empty(n), np.zeros(m, dtype=np.complex128),
                   np.zeros(m, dtype=np.complex128), np.zeros(m, dtype=np.complex128),
                   np.zeros(m, dtype=np.complex128))
-    return flight, system, buf
+    return flight, system, buf, audit_table(flight)
