@@ -9,6 +9,7 @@ from scipy.optimize import minimize_scalar
 
 import vibroimpact as vi
 from vibroimpact.engine import INITIAL_IMPACT_CAPACITY, prepare, run
+from vibroimpact.engine.closed_form import run_closed_form
 from vibroimpact.scene import scene_from_dict, with_value
 
 W1 = math.pi**2
@@ -255,8 +256,11 @@ def test_energy_audit_can_be_switched_off():
 
 def test_energy_audit_gives_up_rather_than_hang():
     """Regression (found by fuzzing): a huge forcing frequency would need ~1e15 quadrature
-    nodes; the audit is dropped (NaN residual) instead of running for ever."""
+    nodes; the quadrature audit is dropped (NaN work) instead of running for ever, and the
+    closed-form audit (the default, no nodes) completes and balances."""
     scene = with_value(forced_scene(t_end=1.0), "forcing.omega", 99604401089358.0)
     ds = vi.simulate(scene)
     assert ds.attrs["t_reached"] == 1.0
-    assert math.isnan(ds.attrs["work_force"]) and math.isnan(ds.attrs["energy_residual"])
+    assert math.isfinite(ds.attrs["work_force"]) and abs(ds.attrs["energy_residual"]) < 1e-12
+    quadrature = run_closed_form(prepare(scene), scene, 1.0, audit_quadrature=True)
+    assert quadrature.t_reached == 1.0 and math.isnan(quadrature.work_force)
