@@ -11,7 +11,7 @@ from naive import closed_form_flight, resonant_flight
 from vibroimpact import simulate
 from vibroimpact.engine import prepare
 from vibroimpact.engine.closed_form import run_closed_form
-from vibroimpact.kernels.audit import audit_table, flight_audit
+from vibroimpact.kernels.audit import flight_audit, flight_table
 from vibroimpact.kernels.audit_forms import E_ATOM, J_ATOM, PSI_MAX, pair_integral, psi_table
 from vibroimpact.kernels.flight import Modes, flight_model
 from vibroimpact.scene import scene_from_dict
@@ -45,7 +45,7 @@ def naive_atom(kind, lam, sig, h):
                                -600.0, 250.0j])
 def test_psi_table_matches_quadrature(x):
     out = np.empty(PSI_MAX + 1, dtype=np.complex128)
-    psi_table(complex(x), out)
+    psi_table(complex(x), out, PSI_MAX)
     for p in range(PSI_MAX + 1):
         ref = integral(lambda u: u**p * np.exp(x * u), 0.0, 1.0)
         assert abs(out[p] - ref) <= 5e-14 * abs(ref), (p, out[p], ref)
@@ -81,19 +81,22 @@ def one_mode_audit(eta0, deta0, length, omega, zeta, b, forcing):
     modes = Modes(omega=np.array([omega]), decay=np.array([zeta * omega]),
                   omega_d=np.array([omega * math.sqrt(1 - zeta**2)]), b=np.array([b]),
                   forcing_omega=float(forcing), forced=b != 0.0)
-    table = audit_table(flight_model(modes))
+    table = flight_table(flight_model(modes))
     return flight_audit(length, 1.0 + 0.0j, np.array([eta0]), np.array([deta0]), table,
                         float(forcing), b != 0.0)
 
 
 @pytest.mark.parametrize("zeta, ratio, length", [
     (0.0, 1.63, 0.4), (0.0, 1.63, 0.02), (0.02, 1.63, 3.0), (0.3, 0.5, 1.7),
-    (1e-9, 1.0 + 1e-3, 0.9), (0.01, 1.0, 2.0), (0.01, 1.0, 0.005), (0.5, 3.0, 0.3)])
+    (1e-9, 1.0 + 1e-3, 0.9), (0.01, 1.0, 2.0), (0.01, 1.0, 0.005), (0.5, 3.0, 0.3),
+    (0.0, 1.0, 0.01), (0.2, 1.63, 1e-5)])
 def test_flight_audit_matches_quadrature_of_the_naive_closed_form(zeta, ratio, length):
     omega, b, e0, v0 = W1, 50.0, 0.3, -2.0
     forcing = ratio * omega
 
     def velocity(t):
+        if zeta == 0.0 and forcing == omega:        # the textbook form divides by zero there
+            return resonant_flight(e0, v0, t, omega, b)[1]
         return closed_form_flight(e0, v0, t, omega, zeta, b, forcing)[1]
 
     work, damped = one_mode_audit(e0, v0, length, omega, zeta, b, forcing)

@@ -46,11 +46,11 @@ def h_phi1_inv(z, e_z, inv_z, size, length):
 
 
 @kernel
-def psi_table(x, out):
-    """out[p] = int_0^1 u^p e^{x u} du for p = 0 .. len(out) - 1, for any complex x with
-    Re x <= 0: upward recurrence psi_p = (e^x - p psi_{p-1}) / x where it is stable (p <= |x|),
-    downward psi_{p-1} = (e^x - x psi_p) / p from far above for the rest (Miller)."""
-    top = out.shape[0] - 1
+def psi_table(x, out, top):
+    """out[p] = int_0^1 u^p e^{x u} du for p = 0 .. top, for any complex x with Re x <= 0:
+    upward recurrence psi_p = (e^x - p psi_{p-1}) / x where it is stable (p <= |x|), downward
+    psi_{p-1} = (e^x - x psi_p) / p for the rest, from far enough above that the start's error
+    has shrunk by prod |x| / p < 1e-18 (Miller)."""
     ex = np.exp(x)
     size = abs(x)
     if abs(x.real) + abs(x.imag) < PHI1_SERIES_RADIUS:
@@ -61,7 +61,7 @@ def psi_table(x, out):
     for p in range(1, k + 1):
         out[p] = (ex - p * out[p - 1]) / x
     if k < top:
-        start = top + 24 + 2 * int(size)
+        start = top + 20 + 3 * int(size)
         psi = ex / (start + 1.0)
         for p in range(start, k + 1, -1):
             psi = (ex - x * psi) / p
@@ -77,14 +77,15 @@ def pair_integral(kind1, l1, s1, kind2, l2, s2, length, psi):
         z = l1 + l2
         return h_phi1(z, np.exp(z * length), length)
     if kind1 == J_ATOM and kind2 == J_ATOM:
-        psi_table((s1 + s2) * length, psi)
         d1 = (l1 - s1) * length
         d2 = (l2 - s2) * length
+        order = _jj_order(max(abs(d1), abs(d2)))
+        psi_table((s1 + s2) * length, psi, order + 1)
         total = 0.0 + 0.0j
         p1 = 1.0 + 0.0j                 # d1^n / (n+1)!
-        for n in range(SERIES_TERMS):
+        for n in range(order):
             p2 = 1.0 + 0.0j             # d2^m / (m+1)!
-            for m in range(SERIES_TERMS - n):
+            for m in range(order - n):
                 total += p1 * p2 * psi[n + m + 2]
                 p2 = p2 * d2 / (m + 2)
             p1 = p1 * d1 / (n + 2)
@@ -92,6 +93,19 @@ def pair_integral(kind1, l1, s1, kind2, l2, s2, length, psi):
     if kind1 == J_ATOM:                 # E . J with the exponential first
         return length * length * exp_dd(l2 + s1, l1 - s1, length)
     return length * length * exp_dd(l1 + s2, l2 - s2, length)
+
+
+@inline_kernel
+def _jj_order(size):
+    """Terms n + m < order of the J J series for |d| <= size: the rest is below
+    (2 size)^order / (order + 2)! < 1e-17."""
+    if size <= 1e-4:
+        return 4
+    if size <= 1e-2:
+        return 7
+    if size <= 0.05:
+        return 10
+    return SERIES_TERMS
 
 
 @inline_kernel

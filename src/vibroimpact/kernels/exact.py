@@ -43,7 +43,7 @@ import numpy as np
 from . import records as rec
 from . import status as st
 from ._jit import inline_kernel, kernel
-from .audit import audit_table, audit_to
+from .audit import audit_tables, audit_to
 from .borrowed import borrowed
 from .decisions import decision_status, dot
 from .exact_state import (CONTACT, DECISION, EVENT, FLIGHT, HELD, RELEASE, Audit, Bounces,
@@ -69,7 +69,7 @@ def run_exact(modes, packed, stop, law, tol, quad, limits, out, eta, deta):
     sign test at their ends (the ``scan`` method).
     """
     owned = _setup(modes, packed, eta, deta)
-    flight, system, buf, table = borrowed(owned)
+    flight, system, buf, tables = borrowed(owned)
     stop = borrowed(stop)
     law = borrowed(law)
     quad = borrowed(quad)
@@ -117,7 +117,7 @@ def run_exact(modes, packed, stop, law, tol, quad, limits, out, eta, deta):
                 k = write_flight_samples(k, t_event, base, flight, out)
             if audit.on:
                 audit = audit_to(audit, t_event, phase, base, t_event, flight, system,
-                                 quad, buf, limits.max_steps - steps, table)
+                                 quad, buf, limits.max_steps - steps, tables)
             if law.penalty:
                 base, point, contact = enter_contact(flight, stop, system, buf, out, point,
                                                      t_event)
@@ -132,7 +132,7 @@ def run_exact(modes, packed, stop, law, tol, quad, limits, out, eta, deta):
                 break
             if audit.on:
                 audit = audit_to(audit, point.t, phase, base, point.t, flight, system,
-                                 quad, buf, limits.max_steps - steps, table)
+                                 quad, buf, limits.max_steps - steps, tables)
             base, point, held, phase = decide_contact(flight, stop, law, system, buf, out,
                                                       point, bounces, held, decisions)
         elif phase == HELD:
@@ -143,7 +143,7 @@ def run_exact(modes, packed, stop, law, tol, quad, limits, out, eta, deta):
         elif phase == RELEASE:
             if audit.on:
                 audit = audit_to(audit, t_event, phase, base, held.start, flight, system,
-                                 quad, buf, limits.max_steps - steps, table)
+                                 quad, buf, limits.max_steps - steps, tables)
             base, point, phase = release(flight, stop, system, t_end, buf, out, base, point,
                                          held, t_event, y_event)
         elif phase == CONTACT:
@@ -155,7 +155,7 @@ def run_exact(modes, packed, stop, law, tol, quad, limits, out, eta, deta):
         else:                  # EXIT
             if audit.on:
                 audit = audit_to(audit, t_event, phase, base, contact.start, flight, system,
-                                 quad, buf, limits.max_steps - steps, table)
+                                 quad, buf, limits.max_steps - steps, tables)
             base, point, phase, status = leave_contact(flight, stop, law, system, limits, buf,
                                                        out, base, point, contact, t_event,
                                                        y_event)
@@ -171,7 +171,7 @@ def run_exact(modes, packed, stop, law, tol, quad, limits, out, eta, deta):
                       buf.deta)
     if audit.on and t_a > audit.done:
         audit = audit_to(audit, t_a, phase, base, t_stop, flight, system, quad, buf,
-                         limits.max_steps - steps, table)
+                         limits.max_steps - steps, tables)
     stored = 0.0
     if law.penalty and on_stop:
         pen = dot(stop.phi, buf.eta) - 1.0
@@ -191,7 +191,7 @@ def run_exact(modes, packed, stop, law, tol, quad, limits, out, eta, deta):
 
 @inline_kernel
 def _setup(modes, packed, eta, deta):
-    """(Flight, StopSystem, Buffers, the audit's table) of a call starting from (eta, deta)."""
+    """(Flight, StopSystem, Buffers, AuditTables) of a call starting from (eta, deta)."""
     flight = flight_model(modes)
     system = stick_model(packed, modes.forcing_omega, modes.forced)
     n = eta.shape[0]
@@ -200,4 +200,4 @@ def _setup(modes, packed, eta, deta):
                   np.empty(n), np.empty(n), np.empty(n), np.zeros(m, dtype=np.complex128),
                   np.zeros(m, dtype=np.complex128), np.zeros(m, dtype=np.complex128),
                   np.zeros(m, dtype=np.complex128))
-    return flight, system, buf, audit_table(flight)
+    return flight, system, buf, audit_tables(flight, system)
