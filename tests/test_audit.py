@@ -199,6 +199,9 @@ REGIMES = {
                                   solver={"t_end": 2 * math.pi}),
     "sticking, R = 0": scene(obstacle={"restitution": 0.0}, beam={"damping": 0.02},
                              solver={"t_end": 5.0}),
+    "held off-centre, pushed at the middle": scene(
+        obstacle={"x": 0.3, "restitution": 0.0}, beam={"damping": 0.05},
+        forcing={"amplitude": 200.0, "omega": 1.0}, solver={"t_end": 3.0}),
     "penalty": scene(obstacle={"law": "penalty", "stiffness": 1e4}, beam={"damping": 0.02},
                      solver={"t_end": 5.0}),
     "scan": scene(beam={"damping": 0.01}, solver={"method": "scan", "dt": 1e-3, "t_end": 5.0}),
