@@ -416,9 +416,9 @@ class Solver:
     max_step: float | None = None
     """dopri5: largest step (none: unlimited)."""
     energy_audit: bool = True
-    """Integrate the work of the force and the damping dissipation (Gauss-Legendre on each
-    flight/held segment) so that energy_residual is an independent check; costs extra
-    evaluations in forced or damped scenes, so sweeps turn it off."""
+    """Integrate the work of the force and the damping dissipation (in closed form on each
+    flight/held/contact segment for exact and scan) so that energy_residual is an
+    independent check; costs ~10-20 % in forced or damped scenes, so sweeps turn it off."""
 
     def __post_init__(self) -> None:
         _check(self, "method", _choice, allowed=METHODS)

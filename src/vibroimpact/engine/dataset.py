@@ -162,7 +162,8 @@ def simulation_dataset(scene, model, result, sample_times=None):
         energy_balance_note=(
             "energy_residual = (E_final - E_initial - work_force + energy_lost) / "
             "max(E_initial, E_final, |work_force|, energy_lost); work and damping are integrated "
-            "independently of the propagated state (Gauss-Legendre); energy_lost_impacts "
+            "independently of the energy (exact, scan: in closed form over each segment; rk4, "
+            "dopri5: as extra ODE states); energy_lost_impacts "
             "includes the normal kinetic energy removed when the beam starts or ends sticking; "
             "NaN when solver.energy_audit is off in a forced or damped scene"),
         min_impact_velocity=result.min_impact_velocity if result.impacts_total else math.nan,
