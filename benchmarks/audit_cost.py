@@ -3,7 +3,9 @@
 Case: F = 72 at x_f = 0.5, Omega = 1.63 pi^2, R = 0.8, 4 modes, from rest, t_end = 200.
 Prints the median of interleaved repeats of ``simulate`` with the audit on and off, and of
 the closed-form and the Gauss-Legendre audits through ``engine.closed_form.run_closed_form``
-(the kernel alone); writes benchmarks/results/audit_cost.json.
+(the kernel alone); then the same kernel comparison on other regimes (damped, chatter and
+sticking, penalty contact, 9 modes), each with its energy_residual under both audits; writes
+benchmarks/results/audit_cost.json.
 
     PYTHONPATH=src python benchmarks/audit_cost.py [--repeats 15]
 """
@@ -19,7 +21,7 @@ import numpy as np
 import vibroimpact as vi
 from vibroimpact.engine import prepare
 from vibroimpact.engine.closed_form import run_closed_form
-from vibroimpact.scene import scene_from_dict, with_value
+from vibroimpact.scene import scene_from_dict
 
 T_END = 200.0
 OMEGA = 1.63 * math.pi**2
@@ -30,6 +32,67 @@ def case(audit):
         "beam": {"modes": 4}, "obstacle": {"x": 0.5, "law": "impulse", "restitution": 0.8},
         "forcing": {"amplitude": 72.0, "x": 0.5, "omega": OMEGA},
         "solver": {"method": "exact", "t_end": T_END, "energy_audit": audit}})
+
+
+def regimes():
+    """Scenes of other regimes (exact method, audit on)."""
+    def scene(modes=4, damping=0.0, obstacle=None, forcing=None, t_end=20.0):
+        return scene_from_dict({
+            "beam": {"modes": modes, "damping": damping},
+            "obstacle": {"x": 0.5, "restitution": 0.8, **(obstacle or {})},
+            "forcing": {"amplitude": 72.0, "x": 0.5, "omega": OMEGA, **(forcing or {})},
+            "solver": {"t_end": t_end}})
+    return {
+        "forced, damped 0.02": scene(damping=0.02),
+        "resonant, damped 1e-9": scene(damping=1e-9, forcing={"amplitude": 5.0,
+                                                             "omega": math.pi**2}),
+        "chatter + sticking (push)": scene(damping=0.01, forcing={"amplitude": 200.0,
+                                                                 "omega": 1.0},
+                                          t_end=2 * math.pi),
+        "penalty K=1e4, damped": scene(damping=0.02, obstacle={"law": "penalty",
+                                                              "stiffness": 1e4}, t_end=5.0),
+        "9 modes, push, x_i=0.37": scene(modes=9, damping=0.05,
+                                         obstacle={"x": 0.37, "restitution": 0.0},
+                                         forcing={"amplitude": 200.0, "omega": 1.0},
+                                         t_end=5.0),
+    }
+
+
+def residual(ds, result):
+    """energy_residual of the simulation ``ds`` with the work and dissipation of ``result``."""
+    a = ds.attrs
+    lost = a["energy_lost"] - a["energy_lost_damping"] + result.energy_damped
+    work = result.work_force
+    return (a["energy_final"] - a["energy_initial"] - work + lost) / max(
+        a["energy_initial"], a["energy_final"], abs(work), lost)
+
+
+def regime_table(repeats):
+    """Kernel time with the closed-form audit, the quadrature audit and none, per regime."""
+    rows = {}
+    print(f"\n{'regime (kernel alone, ms)':28s} {'closed':>8s} {'quadr.':>8s} {'off':>8s} "
+          f"{'closed/off':>10s} {'residual cf':>12s} {'residual GL':>12s}")
+    for name, sc in regimes().items():
+        model = prepare(sc)
+        t_end = sc.solver.t_end
+        runs = {"closed": lambda: run_closed_form(model, sc, t_end),
+                "quadrature": lambda: run_closed_form(model, sc, t_end, audit_quadrature=True),
+                "off": lambda: run_closed_form(model, sc, t_end, energy_audit=False)}
+        for fn in runs.values():
+            fn()
+        times = {k: [] for k in runs}
+        for _ in range(repeats):
+            for k, fn in runs.items():
+                times[k].append(timed(fn)[0])
+        med = {k: float(np.median(v)) for k, v in times.items()}
+        ds = vi.simulate(sc)
+        res = {"closed": residual(ds, runs["closed"]()),
+               "quadrature": residual(ds, runs["quadrature"]())}
+        rows[name] = {"median_s": med, "energy_residual": res}
+        print(f"{name:28s} {1e3 * med['closed']:8.3f} {1e3 * med['quadrature']:8.3f} "
+              f"{1e3 * med['off']:8.3f} {med['closed'] / med['off']:10.3f} "
+              f"{res['closed']:12.1e} {res['quadrature']:12.1e}")
+    return rows
 
 
 def timed(fn):
@@ -76,12 +139,13 @@ def main():
     }
     for name, r in ratios.items():
         print(f"{name:32s} {r:8.3f}x")
+    other = regime_table(max(3, args.repeats // 2))
     out = Path(__file__).resolve().parent / "results" / "audit_cost.json"
     out.write_text(json.dumps({"case": {"t_end": T_END, "omega": OMEGA, "periods": periods,
                                         "impacts": int(ds.attrs["impacts_total"]),
                                         "energy_residual": float(ds.attrs["energy_residual"])},
                                "repeats": args.repeats, "median_s": median,
-                               "ratios": ratios}, indent=2) + "\n")
+                               "ratios": ratios, "regimes": other}, indent=2) + "\n")
     print(f"written {out}")
 
 
