@@ -100,7 +100,8 @@ def audit_segment(audit, t_hi, phase, base, t_stop, flight, system, quad, buf, s
     return Audit(True, t_hi, audit.evaluations + evals, audit.work + pw, audit.damped + pd)
 
 
-AUDIT_ROWS = 8    # audit_table rows: omega, a, omega_d, b, inv1, inv2, dist1, dist2 (Flight's)
+AUDIT_ROWS = 10   # flight_table rows: omega, a, omega_d, b, inv1, inv2, dist1, dist2 (Flight's),
+                  # 1/(2 mu), 1/(-2a) (0 undamped)
 
 
 @kernel
@@ -134,6 +135,9 @@ def flight_table(flight):
         table[5, j] = flight.inv2[j]
         table[6, j] = flight.dist1[j]
         table[7, j] = flight.dist2[j]
+        mu = complex(-flight.decay[j], flight.omega_d[j])
+        table[8, j] = 1.0 / (2.0 * mu)
+        table[9, j] = -0.5 / flight.decay[j] if flight.decay[j] > 0.0 else 0.0
     return table
 
 
@@ -360,7 +364,10 @@ def flight_audit(length, phase, eta, deta, table, omega_f, forced_beam):
             if res1 or res2:
                 damped += _resonant_damping(alpha, gamma, c1, c2, res1, res2, mu, w, a, length)
             else:
-                damped += _fast_damping(alpha, gamma, mu, a, e_mu, g_mw, g_bw, g_2w, length)
+                g_2mu = h_phi1_inv(2.0 * mu, e_mu * e_mu, table[8, j], 2.0 * abs(mu), length)
+                g_re = h_phi1_inv(complex(-2.0 * a, 0.0), complex(abs(e_mu) ** 2, 0.0),
+                                  table[9, j], 2.0 * a, length)
+                damped += _fast_damping(alpha, gamma, a, g_2mu, g_re, g_mw, g_bw, g_2w, length)
     if not forced_beam:
         return 0.0, damped
     return 0.5 * (-1j * phase * inner).real + work_short, damped
@@ -396,11 +403,10 @@ def _short_mode(e0, v0, a, om, b, phase, omega_f, length):
 
 
 @inline_kernel
-def _fast_damping(alpha, gamma, mu, a, e_mu, g_mw, g_bw, g_2w, length):
+def _fast_damping(alpha, gamma, a, g_2mu, g_re, g_mw, g_bw, g_2w, length):
     """2a int v^2 for v = Re(V), V = alpha e^{mu h} + gamma e^{i W h}: a Re(int V^2 + V conj V),
-    with G(z) = int_0^H e^{zh} given for mu + iW (g_mw), conj mu + iW (g_bw), 2iW (g_2w)."""
-    g_2mu = h_phi1(2.0 * mu, e_mu * e_mu, length)
-    g_re = h_phi1(complex(-2.0 * a, 0.0), complex(abs(e_mu) ** 2, 0.0), length)
+    with G(z) = int_0^H e^{zh} given for 2 mu, -2a, mu + iW (g_mw), conj mu + iW (g_bw) and
+    2iW (g_2w)."""
     acc = (alpha * alpha * g_2mu + 2.0 * alpha * gamma * g_mw + gamma * gamma * g_2w
            + alpha * alpha.conjugate() * g_re + 2.0 * alpha * gamma.conjugate() * g_bw.conjugate()
            + gamma * gamma.conjugate() * length)

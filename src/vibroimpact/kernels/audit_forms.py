@@ -27,7 +27,7 @@ E_ATOM = 0               # atom kinds: e^{l h}
 J_ATOM = 1               # (e^{l h} - e^{s h}) / (l - s)
 
 
-@inline_kernel
+@kernel
 def h_phi1(z, e_z, length):
     """int_0^H e^{z h} dh = H phi1(z H), given e_z = e^{z H} (often a product of exponentials
     already known): the series where |z H| is small, (e^{zH} - 1)/z elsewhere."""
@@ -37,7 +37,7 @@ def h_phi1(z, e_z, length):
     return (e_z - 1.0) / z
 
 
-@inline_kernel
+@kernel
 def h_phi1_inv(z, e_z, inv_z, size, length):
     """``h_phi1`` given also 1/z (0 where z = 0) and |z|: no division."""
     if size * length < PHI1_SERIES_RADIUS:
@@ -95,7 +95,7 @@ def pair_integral(kind1, l1, s1, kind2, l2, s2, length, psi):
     return length * length * exp_dd(l1 + s2, l2 - s2, length)
 
 
-@inline_kernel
+@kernel
 def _jj_order(size):
     """Terms n + m < order of the J J series for |d| <= size: the rest is below
     (2 size)^order / (order + 2)! < 1e-17."""
@@ -108,7 +108,7 @@ def _jj_order(size):
     return SERIES_TERMS
 
 
-@inline_kernel
+@kernel
 def exp_dd(u, v, length):
     """exp[0, x, x + d] = (phi1(x + d) - phi1(x)) / d for x = u H, d = v H, |d| < RESONANT:
     for |x| >= 2, (x e^x phi1(d) - e^x + 1) / (x (x + d)) (no cancellation there: checked to
