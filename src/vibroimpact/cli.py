@@ -100,14 +100,26 @@ def _positive_int(text):
     return value
 
 
-def _check_output_path(path):
+def _check_output_path(path, option="-o"):
     directory = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(directory):
-        raise ValueError(f"-o {path}: directory {directory!r} does not exist")
+        raise ValueError(f"{option} {path}: directory {directory!r} does not exist")
     if not os.access(directory, os.W_OK):
-        raise ValueError(f"-o {path}: directory {directory!r} is not writable")
+        raise ValueError(f"{option} {path}: directory {directory!r} is not writable")
     if os.path.isdir(path):
-        raise ValueError(f"-o {path}: is a directory, expected a file name")
+        raise ValueError(f"{option} {path}: is a directory, expected a file name")
+
+
+FIGURE_FORMATS = (".png", ".pdf", ".svg", ".jpg", ".jpeg")
+
+
+def _check_figure_path(option, path):
+    """A writable figure file name whose extension matplotlib can write."""
+    _check_output_path(path, option)
+    ext = os.path.splitext(path)[1].lower()
+    if ext not in FIGURE_FORMATS:
+        raise ValueError(f"{option} {path}: unknown figure format {ext or '(none)'!r} "
+                         "(use .png, .pdf, .svg or .jpg)")
 
 
 def _impact_table(ds, rows=8):
@@ -229,11 +241,7 @@ def _plot(args):
     check_dpi(args.dpi)
     if not os.path.exists(args.dataset):
         raise ValueError(f"{args.dataset}: dataset file not found")
-    _check_output_path(args.output)
-    ext = os.path.splitext(args.output)[1].lower()
-    if ext not in (".png", ".pdf", ".svg", ".jpg", ".jpeg"):
-        raise ValueError(f"-o {args.output}: unknown figure format {ext or '(none)'!r} "
-                         "(use .png, .pdf, .svg or .jpg)")
+    _check_figure_path("-o", args.output)
     plot_dataset(read_netcdf(args.dataset), args.output, dpi=args.dpi)
     if not args.quiet:
         print(f"wrote {args.output} and its caption {caption_path(args.output)}")
@@ -299,11 +307,7 @@ def _cmd_convergence(args):
     if args.output is not None:
         _check_output_path(args.output)
     if args.figure is not None:
-        _check_output_path(args.figure)
-        ext = os.path.splitext(args.figure)[1].lower()
-        if ext not in (".png", ".pdf", ".svg", ".jpg", ".jpeg"):
-            raise ValueError(f"--figure {args.figure}: unknown figure format {ext or '(none)'!r} "
-                             "(use .png, .pdf, .svg or .jpg)")
+        _check_figure_path("--figure", args.figure)
         try:
             import matplotlib  # noqa: F401
         except ImportError:
