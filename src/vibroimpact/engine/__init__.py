@@ -10,7 +10,7 @@ directly and build no Dataset per point.  See docs/architecture.md.
 
 from .drive import INITIAL_IMPACT_CAPACITY, RunResult, drive
 from .model import Model, initial_modal_state, prepare
-from .runners import RUNNERS, run, simulate
+from .runners import RUNNERS, compile_kernels, run, simulate
 
 __all__ = ["Model", "RunResult", "RUNNERS", "INITIAL_IMPACT_CAPACITY", "drive",
            "initial_modal_state", "prepare", "run", "simulate"]

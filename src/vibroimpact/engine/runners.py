@@ -33,6 +33,15 @@ def run(model: Model, scene: Scene, t_end: float, *, eta=None, deta=None, t_star
         sample_times=sample_times, max_impacts=max_impacts, energy_audit=energy_audit)
 
 
+def compile_kernels(scene: Scene) -> None:
+    """Compile (or load from numba's cache) the kernels of the scene's method, by running it
+    over a tiny horizon: sweeps do this in the parent before starting workers, so a cold
+    start compiles once, with one notice, instead of once in every worker."""
+    period = 2.0 * math.pi / scene.forcing.omega if scene.forcing.omega > 0 else 1.0
+    run(prepare_cached(scene), scene, 1e-3 * period, sample_times=np.zeros(1),
+        energy_audit=False)
+
+
 def simulate(scene: Scene, t_end: float | None = None, method: str | None = None):
     """Simulate a scene and return its Dataset (impacts, sticking intervals, final state,
     energy balance; samples when ``output.sample_dt`` is set)."""

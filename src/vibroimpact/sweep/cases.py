@@ -9,7 +9,7 @@ import time
 import numpy as np
 
 from .. import modal
-from ..engine import prepare
+from ..engine import compile_kernels, prepare
 from ..engine import run as run_model
 from ..kernels import status as st
 from ..kernels.records import IMPACT_COLUMNS
@@ -206,9 +206,8 @@ def warm_cases(spec: TimingSpec) -> None:
     per worker (exact is always warmed: it computes the reference)."""
     law, modes = spec.axes[0].values[0], spec.axes[2].values[0]
     for method in dict.fromkeys(("exact",) + tuple(spec.axes[1].values)):
-        scene = (timing_scene(spec, law, modes, method) if method in spec.axes[1].values
-                 else reference_scene(spec, law, modes))
-        run_model(prepare(scene), scene, 1e-3, sample_times=np.zeros(1), energy_audit=False)
+        compile_kernels(timing_scene(spec, law, modes, method) if method in spec.axes[1].values
+                        else reference_scene(spec, law, modes))
 
 
 def _stop_history(scene: Scene, times: np.ndarray):

@@ -8,7 +8,7 @@ import time
 
 import numpy as np
 
-from ..engine import prepare
+from ..engine import compile_kernels, prepare
 from ..engine import run as run_model
 from ..kernels import status as st
 from ..kernels.records import IMPACT_COLUMNS
@@ -222,9 +222,6 @@ def _stack(rows: list[dict]) -> dict:
 
 
 def warm_kernels(spec: BifurcationSpec) -> None:
-    """Compile (or load) the kernels once in the parent before workers start: a first run on
-    a fresh machine then compiles once and the workers load numba's on-disk cache, instead
-    of every worker compiling the same code at the same time."""
-    scene = point_scene(spec, 0)
-    run_model(prepare(scene), scene, 1e-3 * 2.0 * math.pi / scene.forcing.omega
-              if scene.forcing.omega > 0 else 1e-3, sample_times=np.zeros(1), energy_audit=False)
+    """Compile (or load) the kernels once in the parent before workers start (the first
+    point's scene stands for all: a sweep changes values, not the method)."""
+    compile_kernels(point_scene(spec, 0))
