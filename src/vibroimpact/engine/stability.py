@@ -68,6 +68,25 @@ def unavailable(model: Model, scene: Scene) -> str:
     return ""
 
 
+def screen(model: Model, scene: Scene, impacts: np.ndarray, sticks, section_times) -> str:
+    """Why the Jacobian between consecutive ``section_times`` of a run with these impact and
+    sticking rows is not available ("" when it is): the scene (``unavailable``), a penalty
+    contact across a section time, or sticking between the first and last."""
+    why = unavailable(model, scene)
+    if why:
+        return why
+    times = impacts[:, IMPACT_TIME]
+    ends = times + impacts[:, DURATION]
+    across = (times[:, None] <= section_times[None, :]) & (ends[:, None] > section_times[None, :])
+    if np.any(across):
+        return "a penalty contact spans a section time (forcing phase 0)"
+    if sticks is not None and np.any((np.asarray(sticks)[:, 1] > section_times[0])
+                                     & (np.asarray(sticks)[:, 0] < section_times[-1])):
+        return ("the beam sticks to the stop in the stretch (the complete-chattering limit "
+                "map is not implemented)")
+    return ""
+
+
 def _build_constants(model: Model):
     modes = Modes(omega=model.omega, decay=model.decay, omega_d=model.omega_d,
                   b=model.modal_force, forcing_omega=float(model.forcing_omega),
@@ -106,19 +125,11 @@ def tangent(model: Model, scene: Scene, eta, deta, t0: float, t1: float, impacts
     n = model.omega.shape[0]
     cols = np.eye(2 * n) if columns is None else np.array(columns, dtype=np.float64, order="C")
     k = cols.shape[1]
-    why = unavailable(model, scene)
+    impacts = np.asarray(impacts, dtype=np.float64).reshape(-1, rec.N_IMPACT_FIELDS)
+    why = screen(model, scene, impacts, sticks, np.array([t0, t1]))
     if why:
         return _nan_tangent(n, k, "unavailable", why)
-    impacts = np.asarray(impacts, dtype=np.float64).reshape(-1, rec.N_IMPACT_FIELDS)
     times = impacts[:, IMPACT_TIME]
-    ends = times + impacts[:, DURATION]
-    if np.any((times <= t0) & (ends > t0)) or np.any((times <= t1) & (ends > t1)):
-        return _nan_tangent(n, k, "unavailable",
-                            "a penalty contact spans the start or end of the stretch")
-    if sticks is not None and np.any((np.asarray(sticks)[:, 1] > t0)
-                                     & (np.asarray(sticks)[:, 0] < t1)):
-        return _nan_tangent(n, k, "unavailable", "the beam sticks to the stop in the stretch "
-                            "(the complete-chattering limit map is not implemented)")
     inside = (times > t0) & (times <= t1)
     events = np.ascontiguousarray(np.stack([times[inside], impacts[inside, DURATION]], axis=1))
     flight, law, system = tangent_constants(model)
@@ -159,27 +170,29 @@ def lyapunov_from_periods(model: Model, scene: Scene, states: np.ndarray, period
                           t_first: float, impacts: np.ndarray, sticks=None):
     """Finite-time largest Lyapunov exponent (per unit time) over consecutive forcing periods.
 
-    ``states`` (k + 1, 2n): the run's stroboscopic states at t_first + i T (simulated modes),
-    each period re-propagated from the run's own state at its start (so no re-propagation
-    error accumulates); one tangent vector is carried and renormalised every period (the
-    QR method with one column).  Returns (exponent, status, reason); NaN where a period's
-    Jacobian is not available.
+    ``states`` (k + 1, 2n): the run's stroboscopic states at t_first + i T (simulated modes);
+    each period is re-propagated from the run's own state at its start (no re-propagation
+    error accumulates) carrying one tangent vector, renormalised every period (the QR method
+    with one column).  Returns (exponent, status, reason); NaN where a period's Jacobian is
+    not available.
     """
     n = model.omega.shape[0]
+    k = states.shape[0] - 1
+    impacts = np.asarray(impacts, dtype=np.float64).reshape(-1, rec.N_IMPACT_FIELDS)
+    why = screen(model, scene, impacts, sticks, t_first + period * np.arange(k + 1))
+    if why or k < 1:
+        return math.nan, "unavailable", why or "no complete forcing period"
+    events = np.ascontiguousarray(impacts[:, [IMPACT_TIME, DURATION]])
+    flight, law, system = tangent_constants(model)
     vector = np.full((2 * n, 1), 1.0 / math.sqrt(2 * n))
-    total = 0.0
-    for i in range(states.shape[0] - 1):
-        t0 = t_first + i * period
-        step = tangent(model, scene, states[i, :n], states[i, n:], t0, t0 + period, impacts,
-                       sticks, columns=vector)
-        if step.status != "ok":
-            return math.nan, step.status, step.reason
-        size = float(np.linalg.norm(step.jacobian))
-        if not size > 0.0:
-            return math.nan, "nonfinite", tg.MESSAGES[tg.NONFINITE]
-        total += math.log(size)
-        vector = step.jacobian / size
-    return total / ((states.shape[0] - 1) * period), "ok", ""
+    logs = np.zeros(k)
+    code = tg.tangent_periods(flight, law, system,
+                              tg.TangentTolerances(gap=GAP_TOL, velocity=VELOCITY_TOL),
+                              float(t_first), float(period),
+                              np.ascontiguousarray(states, dtype=np.float64), events, vector, logs)
+    if code != tg.OK:
+        return math.nan, tg.NAMES[code], tg.MESSAGES[code]
+    return float(np.sum(logs)) / (k * period), "ok", ""
 
 
 @dataclass(frozen=True)

@@ -275,3 +275,45 @@ def flight_gaps(flight, phi, t0, eta0, deta0, times, out):
     for i in range(times.shape[0]):
         flight_state(times[i] - t0, ph0, eta0, deta0, flight, e, d)
         out[i] = _gap(phi, e)
+
+
+@kernel
+def tangent_periods(flight, law, system, tol, t_first, period, states, events, vector, logs):
+    """Carry one tangent vector over consecutive forcing periods, renormalised each period.
+
+    Period i starts from the run's own state ``states[i]`` (eta then eta') at
+    t_first + i period, so re-propagation errors never accumulate; ``events`` (m, 2) as in
+    ``tangent_run``, sorted, over all periods.  ``vector`` (2n, 1) is updated in place
+    (unit norm); logs[i] = ln of its growth over period i.  Returns a status code.
+    """
+    n = states.shape[1] // 2
+    m = events.shape[0]
+    first = 0
+    eta = np.empty(n)
+    deta = np.empty(n)
+    for i in range(states.shape[0] - 1):
+        t0 = t_first + i * period
+        t1 = t0 + period
+        while first < m and events[first, 0] <= t0:
+            first += 1
+        last = first
+        while last < m and events[last, 0] <= t1:
+            last += 1
+        eta[:] = states[i, :n]
+        deta[:] = states[i, n:]
+        bases = np.empty((last - first + 1, 1 + 2 * n))
+        code = tangent_run(flight, law, system, tol, t0, t1, eta, deta, events[first:last],
+                           vector, bases)
+        if code != OK:
+            return code
+        size = 0.0
+        for a in range(2 * n):
+            size += vector[a, 0] * vector[a, 0]
+        size = math.sqrt(size)
+        if not (size > 0.0 and math.isfinite(size)):
+            return NONFINITE
+        logs[i] = math.log(size)
+        for a in range(2 * n):
+            vector[a, 0] /= size
+        first = last
+    return OK

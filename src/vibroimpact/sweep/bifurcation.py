@@ -15,7 +15,8 @@ from .spec import (MAX_POINTS, MAX_RECORD, Axis, SweepSpec, axis_names, check_ke
 
 CONTINUATIONS = ("none", "up", "down", "both")
 SWEEP_KEYS = ("parameter", "start", "stop", "num", "values", "continuation",
-              "transient_periods", "record_periods", "max_period", "tolerance", "chunks", "grid")
+              "transient_periods", "record_periods", "max_period", "tolerance", "chunks", "grid",
+              "stability")
 GRID_KEYS = ("parameter", "start", "stop", "num", "values")
 
 
@@ -29,6 +30,7 @@ class BifurcationSpec(SweepSpec):
     record_periods: int = 50
     max_period: int = 32
     tolerance: float = 1e-6
+    stability: bool = True
 
     @property
     def directions(self) -> tuple[str, ...]:
@@ -75,10 +77,11 @@ def parse_bifurcation(table: Mapping, base: Scene, text: str, source: str) -> Bi
     maxp = _sc._integer("sweep.max_period", table.get("max_period", 32), lo=1, hi=MAX_RECORD,
                         why="orbits longer than record_periods // 2 cannot be detected")
     tol = _sc._number("sweep.tolerance", table.get("tolerance", 1e-6), lo=0.0, hi=1.0, lo_open=True)
+    stability = _sc._flag("sweep.stability", table.get("stability", True))
     chunks = parse_chunks(table)
     spec = BifurcationSpec(base=base, text=text, source=source, axes=axes, chunks=chunks,
                            continuation=cont, transient_periods=tr, record_periods=rec,
-                           max_period=maxp, tolerance=tol)
+                           max_period=maxp, tolerance=tol, stability=stability)
     _check_points(spec, table)
     return spec
 

@@ -9,12 +9,14 @@ import warnings
 import numpy as np
 import xarray as xr
 
+from ..engine import stability as stab
 from ..engine.dataset import file_attributes, scene_attributes
 from ..io import DIMENSIONLESS, cf_flags, cf_label, write_netcdf
 from ..io import cf_variable as _var
 from ..kernels import status as st
 from ..quantities import parameter
 from .bifurcation import BifurcationSpec
+from .points import LYAPUNOV_METHODS, STABLE_FLAGS
 from .cases import FLOOR_NOTE, FLOORS
 from .checkpoints import sweep_fingerprint
 from .spec import STATUS_NAMES, SweepSpec
@@ -123,6 +125,8 @@ def bifurcation_dataset(spec: BifurcationSpec, done: dict) -> xr.Dataset:
         return a
 
     data = _bifurcation_variables(spec, g, shaped, point_dims)
+    if spec.stability:
+        data.update(_stability_variables(g, shaped, point_dims))
     coords = {}
     for axis in spec.axes:
         coords.update(_axis_coords(axis))
@@ -131,6 +135,10 @@ def bifurcation_dataset(spec: BifurcationSpec, done: dict) -> xr.Dataset:
                          "units": DIMENSIONLESS})
     coords["mode"] = ("mode", np.arange(1, g["eta_last"].shape[1] + 1),
                       {"long_name": "mode number j", "units": DIMENSIONLESS})
+    if spec.stability:
+        coords["multiplier"] = ("multiplier", np.arange(g["multiplier_abs"].shape[1]), {
+            "long_name": "rank of the Floquet multiplier by modulus (0: largest)",
+            "units": DIMENSIONLESS})
     if both:
         coords["direction"] = ("direction", np.array(["up", "down"], dtype=object),
                                {"long_name": "continuation direction"})
@@ -139,7 +147,7 @@ def bifurcation_dataset(spec: BifurcationSpec, done: dict) -> xr.Dataset:
         parameter=spec.axes[0].path, parameter2=spec.axes[1].path if two_d else "",
         continuation=spec.continuation, transient_periods=spec.transient_periods,
         record_periods=rec, max_period=spec.max_period, tolerance=spec.tolerance,
-        points=spec.n_points,
+        points=spec.n_points, stability=int(spec.stability),
         statuses=", ".join(f"{STATUS_NAMES[c]} {int(np.sum(g['status'] == c))}"
                            for c in sorted(STATUS_NAMES) if np.any(g["status"] == c)),
     )
@@ -192,6 +200,52 @@ def _bifurcation_variables(spec: BifurcationSpec, g: dict, shaped, point_dims) -
                           "modal displacement at the end of the run (t_reached)", scale="displacement"),
         "eta_dot_final": _var(mdims, shaped(g["eta_dot_final"], (nm,)),
                               "modal velocity at the end of the run (t_reached)", scale="velocity"),
+    }
+
+
+def _stability_variables(g: dict, shaped, point_dims) -> dict:
+    """Floquet multipliers, ``stable`` and the largest Lyapunov exponent of each point."""
+    nmu = g["multiplier_abs"].shape[1]
+    mdims = point_dims + ("multiplier",)
+    coupled = ("eigenvalues of the exact Jacobian of the p-period stroboscopic map over the "
+               "simulated (coupled) modes, p = orbit_period, taken over the last p recorded "
+               "periods; largest modulus first; NaN: no orbit, status not ok, the Jacobian not "
+               "available (see stability_message), or padding beyond 2 x simulated modes")
+    return {
+        "multiplier_abs": _var(mdims, shaped(g["multiplier_abs"], (nmu,)),
+                               "modulus of the Floquet multiplier of the orbit", comment=coupled),
+        "multiplier_arg": _var(mdims, shaped(g["multiplier_arg"], (nmu,)),
+                               "argument of the Floquet multiplier of the orbit", "rad",
+                               comment=coupled),
+        "max_multiplier": _var(point_dims, shaped(g["max_multiplier"]),
+                               "largest modulus of the coupled Floquet multipliers",
+                               comment="NaN where multiplier_abs is NaN"),
+        "stable": cf_flags(point_dims, shaped(g["stable"]), "orbit stability (coupled modes)",
+                           STABLE_FLAGS, comment="stable: every coupled multiplier has |mu| < "
+                           f"1 - {stab.STABLE_MARGIN:g}; unknown: no multipliers"),
+        "uncoupled_multiplier_abs": _var(
+            mdims, shaped(g["uncoupled_multiplier_abs"], (nmu,)),
+            "modulus of the closed-form multiplier of a mode left out of the simulation",
+            comment="exp((-zeta omega_j +- i omega_d,j) p T) for each dropped mode j, in mode "
+                    "order, + first (1 when undamped); NaN: no orbit, or padding"),
+        "uncoupled_multiplier_arg": _var(
+            mdims, shaped(g["uncoupled_multiplier_arg"], (nmu,)),
+            "argument of the closed-form multiplier of a mode left out of the simulation", "rad",
+            comment="NaN: no orbit, or padding"),
+        "lyapunov_max": _var(point_dims, shaped(g["lyapunov_max"]),
+                             "largest Lyapunov exponent per unit time (coupled modes)",
+                             scale="frequency", comment="lyapunov_method says how it was obtained; "
+                             "NaN: not available (see stability_message)"),
+        "lyapunov_method": cf_flags(point_dims, shaped(g["lyapunov_method"]),
+                                    "how lyapunov_max was obtained", LYAPUNOV_METHODS,
+                                    comment="monodromy: ln|mu_max| / (p T) of the detected "
+                                    "orbit; finite_time: tangent propagation over the recorded "
+                                    "periods (one vector, renormalised every period; Euclidean "
+                                    "norm of (eta, eta')); none: NaN"),
+        "stability_message": cf_label(point_dims, shaped(np.asarray(g["stability_message"],
+                                                                    dtype=object)),
+                                      "why the multipliers or the Lyapunov exponent are not "
+                                      "available (\"\" where they are)"),
     }
 
 

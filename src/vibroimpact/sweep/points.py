@@ -10,6 +10,7 @@ import numpy as np
 
 from ..engine import compile_kernels, prepare
 from ..engine import run as run_model
+from ..engine import stability as stab
 from ..kernels import status as st
 from ..kernels.records import IMPACT_COLUMNS
 from ..scene import Scene
@@ -58,11 +59,12 @@ def classify_orbit(states: np.ndarray, omega: np.ndarray, max_period: int,
 
 
 def simulate_point(scene: Scene, transient_periods: int, record_periods: int, max_period: int,
-                   tolerance: float, state=None) -> dict:
+                   tolerance: float, state=None, stability: bool = False) -> dict:
     """Simulate one sweep point and reduce it to stroboscopic samples and per-period data.
 
     ``state`` = (eta, deta) over the scene's modes starts the run there (continuation),
-    else the scene's initial state.  Returns the per-point arrays of a sweep (without
+    else the scene's initial state; ``stability`` adds the Floquet multipliers and the
+    largest Lyapunov exponent (``point_stability``).  Returns the per-point arrays of a sweep (without
     ``pid``, ``message`` and ``wall_time``); ``carry`` is the state for the next point.
     """
     model = prepare(scene)
@@ -111,13 +113,59 @@ def simulate_point(scene: Scene, transient_periods: int, record_periods: int, ma
         carry = (ce, cd)
     else:
         carry = (eta, deta) if state is not None else None
-    return dict(
+    out = dict(
         status=int(status), strobe=strobe, impacts=impacts, max_impact_velocity=vmax,
         orbit_period=int(p), orbit_impacts=orbit_impacts,
         periods_reached=res.t_reached / period, impacts_total=int(res.impacts_total),
         eta_last=eta_last, eta_dot_last=deta_last, eta_final=res.eta.copy(),
         eta_dot_final=res.deta.copy(), carry=carry,
     )
+    if stability:
+        out.update(point_stability(model, scene, res, int(p), tr, rec, status))
+    return out
+
+
+STABLE_FLAGS = {-1: "unknown", 0: "unstable", 1: "stable"}
+LYAPUNOV_METHODS = {0: "none", 1: "monodromy", 2: "finite_time"}
+"""``lyapunov_method``: none (NaN), ln|mu_max| / (p T) from the monodromy of a periodic point,
+or the finite-time estimate over the recorded periods (tangent propagation, renormalised
+every period)."""
+
+
+def point_stability(model, scene: Scene, res, p: int, tr: int, rec: int, status: int) -> dict:
+    """Floquet multipliers of the detected p-period orbit (the monodromy over the last p
+    recorded periods, coupled modes) padded to 2 x scene modes, the dropped modes' closed-form
+    multipliers, ``stable`` and the largest Lyapunov exponent per unit time."""
+    n = scene.beam.modes
+    period = 2.0 * math.pi / scene.forcing.omega
+    na = model.active.size
+    k = res.samples.shape[0]
+    mu = np.full(2 * n, np.nan + 0j)
+    stable, lyap, method, reason = -1, math.nan, 0, ""
+    if status == st.OK and p > 0:
+        start = res.samples[rec - p]
+        tan = stab.tangent(model, scene, start[:na], start[na:], (tr + rec - p) * period,
+                           (tr + rec) * period, res.impacts, res.sticks)
+        reason = tan.reason
+        if tan.status == "ok":
+            mu[:2 * na] = stab.multipliers(tan.jacobian)
+            top = float(np.abs(mu[0]))
+            stable = int(top < 1.0 - stab.STABLE_MARGIN)
+            lyap, method = math.log(top) / (p * period), 1
+    elif k >= 2:
+        states = res.samples if status != st.OK else np.vstack(
+            [res.samples, np.concatenate([res.eta[model.active], res.deta[model.active]])])
+        lyap, _, reason = stab.lyapunov_from_periods(model, scene, states, period, tr * period,
+                                                     res.impacts, res.sticks)
+        method = 2 if math.isfinite(lyap) else 0
+    free = np.full(2 * n, np.nan + 0j)
+    if p > 0:
+        dropped = stab.uncoupled_multipliers(scene, model, p)
+        free[:dropped.size] = dropped
+    return dict(multiplier_abs=np.abs(mu), multiplier_arg=np.angle(mu),
+                max_multiplier=float(np.abs(mu[0])), stable=stable,
+                uncoupled_multiplier_abs=np.abs(free), uncoupled_multiplier_arg=np.angle(free),
+                lyapunov_max=lyap, lyapunov_method=method, stability_message=reason)
 
 
 def _impacts_per_period(records: np.ndarray, period: float, tr: int, rec: int, complete: int):
@@ -163,9 +211,15 @@ def _model_for_state(model, scene: Scene, eta: np.ndarray, deta: np.ndarray):
     return prepare(scene, reduce=False)
 
 
-def _failed_point(n_modes: int, rec: int, status: int, state) -> dict:
+def _failed_point(n_modes: int, rec: int, status: int, state, stability: bool) -> dict:
     nan_m = np.full(n_modes, np.nan)
-    return dict(status=int(status), strobe=np.full((rec, 2), np.nan), impacts=np.full(rec, np.nan),
+    extra = {}
+    if stability:
+        nan_2m = np.full(2 * n_modes, np.nan)
+        extra = dict(multiplier_abs=nan_2m, multiplier_arg=nan_2m, max_multiplier=math.nan,
+                     stable=-1, uncoupled_multiplier_abs=nan_2m, uncoupled_multiplier_arg=nan_2m,
+                     lyapunov_max=math.nan, lyapunov_method=0, stability_message="")
+    return extra | dict(status=int(status), strobe=np.full((rec, 2), np.nan), impacts=np.full(rec, np.nan),
                 max_impact_velocity=np.full(rec, np.nan), orbit_period=0, orbit_impacts=-1,
                 periods_reached=0.0, impacts_total=0, eta_last=nan_m, eta_dot_last=nan_m,
                 eta_final=nan_m, eta_dot_final=nan_m, carry=state)
@@ -194,9 +248,9 @@ def compute_points(spec: BifurcationSpec, n_modes: int, pieces) -> dict:
             try:
                 scene = point_scene(spec, pid)
                 out = simulate_point(scene, spec.transient_periods, rec, spec.max_period,
-                                     spec.tolerance, state=given)
+                                     spec.tolerance, state=given, stability=spec.stability)
             except Exception as exc:  # one bad point never stops the sweep
-                out = _failed_point(point_modes(spec, pid), rec, ERROR, given)
+                out = _failed_point(point_modes(spec, pid), rec, ERROR, given, spec.stability)
                 message = f"{type(exc).__name__}: {exc}"
             if out["status"] != st.OK and not message:
                 message = st.MESSAGES.get(out["status"], "")
@@ -209,15 +263,22 @@ def compute_points(spec: BifurcationSpec, n_modes: int, pieces) -> dict:
             out["carry_deta"] = _pad(state[1], nm, 0.0) if state is not None else np.zeros(nm)
             for key in ("eta_last", "eta_dot_last", "eta_final", "eta_dot_final"):
                 out[key] = _pad(out[key], nm)
+            for key in MULTIPLIER_KEYS:
+                if key in out:
+                    out[key] = _pad(out[key], 2 * nm)
             rows.append(out)
     return _stack(rows)
+
+
+MULTIPLIER_KEYS = ("multiplier_abs", "multiplier_arg", "uncoupled_multiplier_abs",
+                   "uncoupled_multiplier_arg")
 
 
 def _stack(rows: list[dict]) -> dict:
     result = {}
     for key in rows[0]:
         values = [r[key] for r in rows]
-        result[key] = np.array(values, dtype=str) if key == "message" else np.array(values)
+        result[key] = np.array(values, dtype=str) if key in ("message", "stability_message") else np.array(values)
     return result
 
 
