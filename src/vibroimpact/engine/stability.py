@@ -230,16 +230,16 @@ def stroboscopic_map(scene: Scene, eta=None, deta=None, periods: int = 1,
     and the impact sequence (see ``StroboscopicMap``)."""
     if not (isinstance(periods, (int, np.integer)) and not isinstance(periods, bool)
             and periods >= 1):
-        raise ValueError(f"periods: {periods!r} is not allowed; give a whole number >= 1")
+        raise ValueError(f"periods = {periods!r}: must be a whole number >= 1")
     if not scene.forcing.omega > 0.0:
-        raise ValueError(f"forcing.omega: {scene.forcing.omega!r} is not allowed for a "
-                         "stroboscopic map; it needs a forcing frequency > 0")
+        raise ValueError(f"forcing.omega = {scene.forcing.omega!r}: must be > 0 for a "
+                         "stroboscopic map (a forcing period)")
     model = prepare_cached(scene) if model is None else model
     e0, d0 = (model.eta0 if eta is None else np.asarray(eta, dtype=np.float64),
               model.deta0 if deta is None else np.asarray(deta, dtype=np.float64))
     for name, value in (("eta", e0), ("deta", d0)):
         if value.shape != (model.n_modes,):
-            raise ValueError(f"{name}: shape {value.shape} is not allowed; give one value per "
+            raise ValueError(f"{name} = array of shape {value.shape}: must have one value per "
                              f"scene mode ({model.n_modes})")
     span = int(periods) * 2.0 * math.pi / scene.forcing.omega
     res = run(model, scene, span, eta=e0, deta=d0, energy_audit=False)
