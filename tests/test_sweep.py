@@ -108,7 +108,7 @@ def small_ds(small_spec):
 
 def test_small_sweep_has_the_contract_layout(small_ds, small_spec):
     ds = small_ds
-    assert ds.sizes == {"omega": 6, "period": 10, "mode": 4}
+    assert ds.sizes == {"omega": 6, "period": 10, "mode": 4, "multiplier": 8}
     np.testing.assert_array_equal(ds.period.values, np.arange(30, 40))
     assert ds.omega.values.tolist() == list(small_spec.axes[0].values)
     for name in ("strobe_w", "strobe_v", "impacts", "max_impact_velocity"):
@@ -117,6 +117,7 @@ def test_small_sweep_has_the_contract_layout(small_ds, small_spec):
     for name in ("orbit_period", "status", "wall_time", "orbit_label"):
         assert ds[name].dims == ("omega",)
     assert ds.eta_last.dims == ("omega", "mode")
+    assert ds.multiplier_abs.dims == ("omega", "multiplier")
     assert ds.wall_time.attrs["units"] == "s"
     assert ds.status.attrs["flag_meanings"].split()[list(ds.status.attrs["flag_values"]).index(0)] == "ok"
     assert ds.attrs["sweep_toml"] == small_spec.text

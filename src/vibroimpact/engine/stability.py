@@ -31,6 +31,7 @@ engine's events meet the stop to ~1e-14; more means the events are not this traj
 VELOCITY_TOL = 1e-6
 """Smallest impact velocity v- whose saltation (1/v- terms) is used; slower impacts give NaN
 (grazing: the map's Jacobian is singular there)."""
+TOLERANCES = tg.TangentTolerances(gap=GAP_TOL, velocity=VELOCITY_TOL)
 STABLE_MARGIN = 1e-9
 """``stable``: every coupled multiplier has |mu| < 1 - STABLE_MARGIN."""
 
@@ -75,13 +76,16 @@ def screen(model: Model, scene: Scene, impacts: np.ndarray, sticks, section_time
     why = unavailable(model, scene)
     if why:
         return why
-    times = impacts[:, IMPACT_TIME]
-    ends = times + impacts[:, DURATION]
-    across = (times[:, None] <= section_times[None, :]) & (ends[:, None] > section_times[None, :])
-    if np.any(across):
-        return "a penalty contact spans a section time (forcing phase 0)"
-    if sticks is not None and np.any((np.asarray(sticks)[:, 1] > section_times[0])
-                                     & (np.asarray(sticks)[:, 0] < section_times[-1])):
+    if model.penalty and impacts.shape[0]:
+        starts = impacts[:, IMPACT_TIME]
+        ends = starts + impacts[:, DURATION]
+        inside = np.searchsorted(section_times, ends, side="left") - np.searchsorted(
+            section_times, starts, side="left")
+        if np.any(inside > 0):      # a section time t with start <= t < end
+            return "a penalty contact spans a section time (forcing phase 0)"
+    if sticks is not None and len(sticks) and np.any(
+            (np.asarray(sticks)[:, 1] > section_times[0])
+            & (np.asarray(sticks)[:, 0] < section_times[-1])):
         return ("the beam sticks to the stop in the stretch (the complete-chattering limit "
                 "map is not implemented)")
     return ""
@@ -131,13 +135,12 @@ def tangent(model: Model, scene: Scene, eta, deta, t0: float, t1: float, impacts
         return _nan_tangent(n, k, "unavailable", why)
     times = impacts[:, IMPACT_TIME]
     inside = (times > t0) & (times <= t1)
-    events = np.ascontiguousarray(np.stack([times[inside], impacts[inside, DURATION]], axis=1))
+    events = impacts[inside][:, [IMPACT_TIME, DURATION]]
     flight, law, system = tangent_constants(model)
-    tol = tg.TangentTolerances(gap=GAP_TOL, velocity=VELOCITY_TOL)
     e = np.array(eta, dtype=np.float64)
     d = np.array(deta, dtype=np.float64)
     bases = np.empty((events.shape[0] + 1, 1 + 2 * n))
-    code = tg.tangent_run(flight, law, system, tol, float(t0), float(t1), e, d, events, cols,
+    code = tg.tangent_run(flight, law, system, TOLERANCES, float(t0), float(t1), e, d, events, cols,
                           bases)
     if code != tg.OK:
         return _nan_tangent(n, k, tg.NAMES[code], tg.MESSAGES[code])
@@ -187,7 +190,7 @@ def lyapunov_from_periods(model: Model, scene: Scene, states: np.ndarray, period
     vector = np.full((2 * n, 1), 1.0 / math.sqrt(2 * n))
     logs = np.zeros(k)
     code = tg.tangent_periods(flight, law, system,
-                              tg.TangentTolerances(gap=GAP_TOL, velocity=VELOCITY_TOL),
+                              TOLERANCES,
                               float(t_first), float(period),
                               np.ascontiguousarray(states, dtype=np.float64), events, vector, logs)
     if code != tg.OK:

@@ -25,6 +25,7 @@ Bifurcation sweeps::
     max_period = 32               # longest orbit period looked for (default 32)
     tolerance = 1e-6              # period detection, relative (see classify_orbit)
     chunks = 64                   # optional: work chunks ("none") or segments per chain
+    stability = true              # Floquet multipliers and Lyapunov exponents (default true)
     [sweep.grid]                  # optional second parameter: a 2-D grid
     parameter = "forcing.amplitude"
     values = [60.0, 72.0]         # or start/stop/num
@@ -42,6 +43,20 @@ at t = 0.  If the neighbour stopped early (e.g. ``chatter``) its last stroboscop
 used instead (also at phase zero); if it has none, the state the neighbour started from.
 ``"both"`` runs both chains and adds a ``direction`` dimension (``"up"``, ``"down"``).  With
 a grid, each value of the second parameter is a separate chain along the first.
+
+Stability (``stability = true``, the default; ``false`` leaves these variables out and costs
+nothing): every point with a detected orbit (``orbit_period`` p > 0, status ok) gets the
+eigenvalues of the exact Jacobian of its p-period stroboscopic map over the simulated
+(coupled) modes, taken over the last p recorded periods (``engine.stability``; exact method,
+impulse, collocation and linear penalty laws; NaN with ``stability_message`` elsewhere, e.g.
+sticking, an impact at near-zero velocity, rk4/dopri5): ``multiplier_abs``,
+``multiplier_arg`` on the dimension ``multiplier`` (largest modulus first, NaN-padded to
+2 x the largest ``beam.modes``), ``max_multiplier``, ``stable`` (flags: every coupled
+|mu| < 1 - 1e-9; ``unknown`` without multipliers), and the closed-form multipliers of the
+modes left out of the simulation, ``uncoupled_multiplier_abs``/``_arg`` (e^{(-zeta omega +-
+i omega_d) p T}, in mode order).  Every point gets ``lyapunov_max`` (per unit time): ln|mu_max|
+/ (p T) on periodic points, elsewhere a finite-time estimate from one tangent vector carried
+over the recorded periods, renormalised every period; ``lyapunov_method`` says which.
 
 Timing sweeps (``kind = "timing"``: the paper's Fig. 13 and work-precision studies)::
 
