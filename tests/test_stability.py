@@ -253,3 +253,75 @@ def test_sweep_stability_switch_and_padding():
 def test_sweep_stability_must_be_a_switch():
     with pytest.raises(ValueError, match=r"^sweep\.stability = 'yes': must be true or false$"):
         sweep_from_dict(tomllib.loads(SWEEP + 'stability = "yes"\n'), source="t.toml")
+
+
+# --------------------------------------------------------------------------- shooting
+
+
+def growth_rate(scene, orbit, periods):
+    """The per-period growth of a 1e-9 perturbation along the leading eigenvector, measured
+    by the engine's own simulation: (|x_k - x*_k| / 1e-9)^(1/k), x*_k the engine's run from the
+    orbit's state itself (which is a fixed point of the engine's map only to ~1e-12: that
+    drift must not count as growth)."""
+    mu, vectors = np.linalg.eig(orbit.jacobian)
+    lead = vectors[:, np.argmax(np.abs(mu))]
+    assert np.max(np.abs(lead.imag)) < 1e-12          # a real leading multiplier here
+    n = orbit.modes.size
+    v = lead.real / np.linalg.norm(lead.real)
+    eta, deta = orbit.eta.copy(), orbit.deta.copy()
+    eta[orbit.modes] += 1e-9 * v[:n]
+    deta[orbit.modes] += 1e-9 * v[n:]
+    model = prepare(scene)
+    span = periods * orbit.period * 2 * math.pi / scene.forcing.omega
+    ends = [run(model, scene, span, eta=e, deta=d, energy_audit=False)
+            for e, d in ((orbit.eta, orbit.deta), (eta, deta))]
+    x_star, x_end = (np.concatenate([r.eta[orbit.modes], r.deta[orbit.modes]]) for r in ends)
+    return (np.linalg.norm(x_end - x_star) / 1e-9) ** (1.0 / periods)
+
+
+def test_shooting_finds_the_unstable_one_mode_orbit_and_simulation_confirms_it():
+    """From a guess 1e-3 off, shooting converges to the naive unstable orbit (1e-10), its
+    multipliers are the closed form's and a 1e-9 perturbation grows at |mu_max| per period."""
+    scene, osc = one_mode(1.8)
+    (tau_s, u_s), (tau_u, u_u) = sorted(osc.orbits(), key=lambda o: o[1], reverse=True)
+    for tau, u, stable in ((tau_s, u_s, True), (tau_u, u_u, False)):
+        x0 = osc.phase_zero_state(tau, u)
+        guess = x0 * (1.0 + 1e-3 * np.array([1.0, -1.0]))
+        orbit = vi.periodic_orbit(scene, period=1, guess=(guess[:1], guess[1:]))
+        assert orbit.converged and orbit.stable is stable
+        assert np.max(np.abs(np.array([orbit.eta[0], orbit.deta[0]]) - x0)) <= 1e-10 * np.max(
+            np.abs(x0))
+        assert np.max(np.abs(orbit.impact_times - tau)) <= 1e-10
+        assert orbit.impact_velocities[0] == pytest.approx(math.sqrt(2.0) * u, rel=1e-10)
+        expected = osc.multipliers(tau, u)
+        assert np.max(np.abs(sorted_mu(orbit.multipliers) - sorted_mu(expected))) <= 1e-10
+        assert orbit.min_clearance > 0.0
+    top = float(np.max(np.abs(expected)))
+    assert top > 1.5
+    assert growth_rate(scene, orbit, 10) == pytest.approx(top, rel=1e-4)
+
+
+def test_shooting_finds_the_unstable_period_one_orbit_inside_a_period_two_window():
+    """At 0.6 omega_1 the default scene (4 modes) settles on a period-2 orbit; the period-1
+    orbit it doubled from is still there, unstable through mu < -1.  Shooting from the
+    period-2 orbit finds it, and the engine confirms the growth rate of a perturbation."""
+    scene = with_value(forced_scene("impulse", modes=4, x_stop=0.5, x_force=0.5), "forcing.omega",
+                       0.6 * PI2)
+    two = vi.periodic_orbit(scene, period=2)
+    assert two.converged and two.stable
+    one = vi.periodic_orbit(scene, period=1, guess=(two.eta, two.deta))
+    assert one.converged and not one.stable
+    mu = one.multipliers[0]
+    assert abs(mu.imag) < 1e-12 and -1.2 < mu.real < -1.0
+    assert one.min_clearance > 0.0 and one.min_impact_velocity > 1.0
+    smap = stroboscopic_map(scene, one.eta, one.deta)          # a fixed point of the engine's map
+    assert np.max(np.abs(smap.eta - one.eta)) <= 1e-9 * np.max(np.abs(one.eta))
+    assert smap.impact_times.size == one.impact_times.size
+    assert growth_rate(scene, one, 20) == pytest.approx(abs(mu), rel=1e-4)
+
+
+def test_shooting_refuses_what_it_cannot_do():
+    with pytest.raises(ValueError, match=r"^period = 0: must be a whole number >= 1"):
+        vi.periodic_orbit(forced_scene(), period=0)
+    with pytest.raises(ValueError, match=r"^obstacle\.law = 'penalty': periodic_orbit supports"):
+        vi.periodic_orbit(forced_scene("penalty"))
