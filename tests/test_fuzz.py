@@ -512,6 +512,7 @@ SWEEP_PLAUSIBLE = {
     "max_period": st.one_of(st.integers(-1, 8), st.sampled_from(NASTY_INTS)),
     "tolerance": st.one_of(unit(-0.1, 1.1), st.sampled_from(NASTY_FLOATS)),
     "chunks": st.one_of(st.integers(-1, 5), st.sampled_from(NASTY_INTS)),
+    "stability": st.one_of(st.booleans(), st.sampled_from([0, 1, "true", "yes", 1.0])),
     "grid": st.one_of(st.fixed_dictionaries({"parameter": st.sampled_from(
         ["forcing.amplitude", "forcing.omega", "beam.damping", "obstacle.law", "beam.modes"]),
         "values": st.lists(st.one_of(unit(0, 80), st.integers(1, 3)), min_size=1, max_size=3)}),

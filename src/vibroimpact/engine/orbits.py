@@ -25,7 +25,7 @@ import numpy as np
 from ..kernels import records as rec
 from ..kernels import tangent as tg
 from ..scene import Scene
-from .model import Model, prepare_cached
+from .model import Model, prepare, prepare_cached
 from .runners import run
 from .stability import (IMPACT_TIME, STABLE_MARGIN, TOLERANCES, _min_clearance, multipliers,
                         tangent, tangent_constants, unavailable)
@@ -93,6 +93,10 @@ def periodic_orbit(scene: Scene, period: int = 1, guess=None, *,
         if eta.shape != (model.n_modes,) or deta.shape != (model.n_modes,):
             raise ValueError(f"guess = arrays of shapes {eta.shape}, {deta.shape}: must be "
                              f"(eta, deta) with one value per scene mode ({model.n_modes})")
+        dropped = np.ones(model.n_modes, dtype=bool)
+        dropped[model.active] = False
+        if np.any(dropped & ((eta != 0.0) | (deta != 0.0))):
+            model = prepare(scene, reduce=False)     # the guess moves a mode the scene drops
     span = period * T
     act = model.active
     res = run(model, scene, span, eta=eta, deta=deta, energy_audit=False)

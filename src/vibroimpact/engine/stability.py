@@ -22,7 +22,7 @@ from ..kernels.flight import Modes, flight_model
 from ..kernels.stick import PackedSystem, stick_model
 from ..scene import Scene
 from .memo import IdentityCache
-from .model import Model, prepare_cached
+from .model import Model, prepare, prepare_cached
 from .runners import run
 
 GAP_TOL = 1e-8
@@ -189,9 +189,7 @@ def lyapunov_from_periods(model: Model, scene: Scene, states: np.ndarray, period
     flight, law, system = tangent_constants(model)
     vector = np.full((2 * n, 1), 1.0 / math.sqrt(2 * n))
     logs = np.zeros(k)
-    code = tg.tangent_periods(flight, law, system,
-                              TOLERANCES,
-                              float(t_first), float(period),
+    code = tg.tangent_periods(flight, law, system, TOLERANCES, float(t_first), float(period),
                               np.ascontiguousarray(states, dtype=np.float64), events, vector, logs)
     if code != tg.OK:
         return math.nan, tg.NAMES[code], tg.MESSAGES[code]
@@ -230,7 +228,9 @@ def stroboscopic_map(scene: Scene, eta=None, deta=None, periods: int = 1,
                      model: Model | None = None) -> StroboscopicMap:
     """Run the scene ``periods`` forcing periods from (eta, deta) (scene modes; default its
     initial state) at t = 0 (forcing phase 0) and return the image, the map's exact Jacobian
-    and the impact sequence (see ``StroboscopicMap``)."""
+    and the impact sequence (see ``StroboscopicMap``).  ``model``: the scene's prepared Model
+    to reuse (default ``prepare_cached``; every mode is kept when the state moves a mode the
+    scene would drop)."""
     if not (isinstance(periods, (int, np.integer)) and not isinstance(periods, bool)
             and periods >= 1):
         raise ValueError(f"periods = {periods!r}: must be a whole number >= 1")
@@ -244,6 +244,10 @@ def stroboscopic_map(scene: Scene, eta=None, deta=None, periods: int = 1,
         if value.shape != (model.n_modes,):
             raise ValueError(f"{name} = array of shape {value.shape}: must have one value per "
                              f"scene mode ({model.n_modes})")
+    dropped = np.ones(model.n_modes, dtype=bool)
+    dropped[model.active] = False
+    if np.any(dropped & ((e0 != 0.0) | (d0 != 0.0))):
+        model = prepare(scene, reduce=False)
     span = int(periods) * 2.0 * math.pi / scene.forcing.omega
     res = run(model, scene, span, eta=e0, deta=d0, energy_audit=False)
     act = model.active

@@ -27,7 +27,7 @@ import numpy as np
 
 from ._jit import kernel
 from .flight import flight_state, forcing_phase
-from .impact import PENALTY, apply_impact
+from .impact import IMPULSE, PENALTY, apply_impact
 from .stick import stick_coordinates, stick_propagate, stick_state
 
 TangentLaw = namedtuple("TangentLaw", ["code", "phi", "unit_velocity", "restitution",
@@ -92,7 +92,7 @@ def _velocity_map(law, rows, work):
     """rows <- G rows (each column of the (n, k) block ``rows``), G the impact map's velocity
     Jacobian."""
     n = rows.shape[0]
-    if law.code == 0:       # impulse: G = I - (1 + R) phi phi^T / U
+    if law.code == IMPULSE:     # G = I - (1 + R) phi phi^T / U
         scale = (1.0 + law.restitution) / law.unit_velocity
         for k in range(rows.shape[1]):
             acc = 0.0
