@@ -60,7 +60,10 @@ def _phi1_series(z):
         terms = 13
     acc = 1.0 + 0.0j
     for k in range(terms, 0, -1):
-        acc = 1.0 + acc * z / (k + 1)
+        # (acc z) / (k + 1) by parts: numba divides a complex by a real as by a complex
+        # (Smith's algorithm, the same bits for finite values) at twice the cost
+        w = acc * z
+        acc = complex(1.0 + w.real / (k + 1), w.imag / (k + 1))
     return acc
 
 
