@@ -16,6 +16,19 @@ g + g' s + M2 s^2 / 2 = penetration_tol is proved free of any penetration deeper
 Approaching a transversal crossing from below these steps converge quadratically.
 (The same holds with the mode's amplitude band in place of its Taylor terms: see
 ``certified_step``.)
+
+M2 is the worst case over every phase of every mode, and with many modes it is far above the
+gap's actual curvature; over a step much shorter than the fastest mode's period the
+curvature hardly changes.  So a third bound keeps g'' itself, exact at t, and bounds what
+follows it by M3 >= |g^(3)| over the horizon:
+
+    g(t + s) <= g + g' s + g'' s^2 / 2 + M3 s^3 / 6,
+    M3 = sum_j |phi_j(x_i)| (|b_j| Omega + 2 a_j (|b_j| + (1 + 2 zeta) omega_j A_j^H)
+                              + omega_j^2 A_j^H),   A_j^H = A_j + |b_j| H,
+
+from eta^(3) = b Omega cos(Omega t) - 2 a eta'' - omega^2 eta'.  Where the fast modes
+throttle M2 (micro-impacts at N = 200: steps of 1e-8, omega_max s ~ 4e-4) its steps are
+several times longer (``cubic_step``).
 """
 
 import math
@@ -29,6 +42,7 @@ from .flight import flight_state, modal_acceleration
 MAX_ROOT_ITERATIONS = 200
 MAX_GRAZE_ITERATIONS = 40
 UNIT_ROUNDOFF = 2.0 ** -53
+CUBIC_NEWTON_STEPS = 6
 
 
 @inline_kernel
@@ -67,29 +81,86 @@ def quadratic_step(g0, g1, m2, allowance, horizon):
 
 
 @inline_kernel
-def certified_step(g, dg, eta, deta, phi_i, omega, abs_b, wfac, allowance, horizon,
-                   graze_window):
-    """A step s <= horizon over which g provably stays below ``allowance``.
+def cubic_step(g0, g1, g2, m3, allowance, horizon):
+    """A step s <= horizon with g0 + g1 u + max(g2, 0) u^2/2 + m3 u^3/6 <= allowance for all
+    u in [0, s] (needs g0 < allowance; m3 >= 0).
 
-    Two valid bounds, the larger step wins: the Taylor bound of the module docstring, and a
+    That bound q(u) is convex in u >= 0, so wherever q(u) <= allowance the whole of [0, u] is
+    proved, and Newton started above its crossing approaches it from above.  The start is the
+    smallest of the horizon and two points past the crossing: where the cubic term alone
+    exceeds rhs + |g1| u, and where the quadratic part alone reaches rhs.  The step returned
+    is the first proved point of the last iterate, a hair below it, or the chord's (the chord
+    from 0 to an iterate lies above a convex function).
+    """
+    rhs = allowance - g0
+    if rhs <= 0.0:
+        return 0.0
+    c2 = max(g2, 0.0)
+    if not m3 > 0.0:
+        return quadratic_step(g0, g1, c2, allowance, horizon)
+    u = min(horizon, max((12.0 * rhs / m3) ** (1.0 / 3.0), math.sqrt(12.0 * max(-g1, 0.0) / m3)))
+    if c2 > 0.0:
+        u = min(u, (-g1 + math.sqrt(g1 * g1 + 2.0 * c2 * rhs)) / c2)
+    excess = _cubic_excess(u, g1, c2, m3, rhs)
+    for _ in range(CUBIC_NEWTON_STEPS):
+        if not excess > 0.0:
+            return u
+        slope = g1 + u * (c2 + 0.5 * m3 * u)
+        if not slope > 0.0:
+            break
+        u -= excess / slope
+        excess = _cubic_excess(u, g1, c2, m3, rhs)
+    if not excess > 0.0:
+        return u
+    below = u * (1.0 - 1e-6)
+    if not _cubic_excess(below, g1, c2, m3, rhs) > 0.0:
+        return below
+    s = u * (rhs / (excess + rhs))
+    return s if s > 0.0 else 0.0
+
+
+@inline_kernel
+def _cubic_excess(u, g1, c2, m3, rhs):
+    return u * (g1 + u * (0.5 * c2 + u * m3 / 6.0)) - rhs
+
+
+@inline_kernel
+def certified_step(t, g, dg, eta, deta, phi_i, flight, allowance, horizon, graze_window):
+    """A step s <= horizon over which g provably stays below ``allowance`` (t: the absolute
+    time of the point, for the forcing in g'').
+
+    Three valid bounds, the largest step wins: the Taylor bound of the module docstring; a
     mixed one in which each fast mode whose contribution over the horizon is better bounded
     by its amplitude band |phi_j| (A_j + |b_j| H) / omega_j enters as that constant instead of
-    through M2.  Far from the stop the band keeps high modes from throttling the step; near
-    it (small horizon) the Taylor terms win and the quadratic convergence to a root remains.
+    through M2; and the cubic bound with the exact g'' (``cubic_step``).  Far from the stop
+    the band keeps high modes from throttling the step; near it the cubic bound does (steps
+    short against the fast modes' periods), and the convergence to a root remains.
     The mixed bound is only used where it keeps g below -graze_window, so every approach
     closer than that is walked with Taylor steps, whose ends straddle its maximum (the
     grazing margin is measured there).
     """
+    omega = flight.omega
+    abs_b = flight.abs_b
+    wfac = flight.step_rate
+    decay = flight.decay
+    b = flight.b
+    forcing_omega = flight.forcing_omega if flight.forced else 0.0
+    drive = math.sin(forcing_omega * t)
     m2_all = 0.0
     g0_mix = g
     g1_mix = dg
     m2_mix = 0.0
+    g2 = 0.0
+    m3 = 0.0
     for j in range(omega.shape[0]):
         amp_h = math.sqrt(deta[j] * deta[j] + omega[j] * omega[j] * eta[j] * eta[j]) \
             + abs_b[j] * horizon
         aphi = abs(phi_i[j])
         mj = aphi * (abs_b[j] + wfac[j] * amp_h)
         m2_all += mj
+        g2 += phi_i[j] * (b[j] * drive - 2.0 * decay[j] * deta[j] - omega[j] * omega[j] * eta[j])
+        m3 += aphi * (abs_b[j] * forcing_omega + omega[j] * omega[j] * amp_h) \
+            + 2.0 * decay[j] * mj
         pos = phi_i[j] * eta[j]
         vel = phi_i[j] * deta[j]
         band = aphi * amp_h / omega[j]
@@ -99,6 +170,10 @@ def certified_step(g, dg, eta, deta, phi_i, omega, abs_b, wfac, allowance, horiz
         else:
             m2_mix += mj
     s = quadratic_step(g, dg, m2_all, allowance, horizon)
+    # g'' as summed here is within a few rounding units of M2 of the true one
+    s_cubic = cubic_step(g, dg, g2 + 8.0 * UNIT_ROUNDOFF * m2_all, m3, allowance, horizon)
+    if s_cubic > s:
+        s = s_cubic
     if g0_mix < -graze_window:
         s = max(s, quadratic_step(g0_mix, g1_mix, m2_mix, -graze_window, horizon))
     if s <= 0.0:

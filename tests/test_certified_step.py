@@ -1,0 +1,119 @@
+"""The certified flight step with many modes (kernels/events.py): every step it returns keeps
+the gap below the allowance, checked on the textbook closed form of tests/naive.py sampled
+densely over the step; the cubic bound's step against the crossing of its polynomial found
+by numpy; and the step it gains where the fast modes throttle the Taylor bound."""
+
+import math
+
+import numpy as np
+import pytest
+
+from vibroimpact.kernels.events import certified_step, cubic_step, quadratic_step
+from vibroimpact.kernels.flight import Modes, flight_model
+from vibroimpact.modal import frequencies, mode_shapes
+
+import naive
+
+OMEGA_F = 1.63 * math.pi**2
+
+
+def _first_crossing(g0, g1, g2, m3, allowance, horizon):
+    """Smallest u in (0, horizon] where the convex cubic bound reaches the allowance (numpy)."""
+    c2 = max(g2, 0.0)
+    roots = np.roots([m3 / 6.0, c2 / 2.0, g1, g0 - allowance])
+    real = [r.real for r in roots if abs(r.imag) <= 1e-9 * abs(r) and r.real > 0.0]
+    return min(real + [horizon])
+
+
+def test_cubic_step_is_proved_and_close_to_the_crossing():
+    rng = np.random.default_rng(7)
+    for _ in range(400):
+        g0 = -10.0 ** rng.uniform(-12, -1)
+        g1 = rng.choice([-1.0, 1.0]) * 10.0 ** rng.uniform(-4, 1)
+        g2 = rng.normal() * 10.0 ** rng.uniform(0, 6)
+        m3 = 10.0 ** rng.uniform(2, 12)
+        horizon = 10.0 ** rng.uniform(-6, -1)
+        s = cubic_step(g0, g1, g2, m3, 1e-12, horizon)
+        u = np.linspace(0.0, s, 2001)
+        bound = g0 + g1 * u + max(g2, 0.0) * u**2 / 2 + m3 * u**3 / 6
+        assert 0.0 < s <= horizon
+        assert bound.max() <= 1e-12 + 1e-15 * (abs(g0) + abs(g1) * s), (g0, g1, g2, m3, horizon)
+        assert s >= 0.999 * _first_crossing(g0, g1, g2, m3, 1e-12, horizon)
+
+
+def test_cubic_step_without_third_derivative_is_the_quadratic_step():
+    assert cubic_step(-1e-3, 0.5, 30.0, 0.0, 1e-12, 1.0) == quadratic_step(-1e-3, 0.5, 30.0,
+                                                                             1e-12, 1.0)
+
+
+def _many_modes(n, zeta, forced=True):
+    omega = frequencies(n)[::2]                      # the odd modes: those x = 0.5 excites
+    phi = mode_shapes(0.5, n)[::2]
+    b = mode_shapes(0.5, n)[::2] * 72.0 if forced else np.zeros(omega.size)
+    modes = Modes(omega=omega, decay=zeta * omega, omega_d=omega * math.sqrt(1 - zeta**2), b=b,
+                  forcing_omega=OMEGA_F, forced=forced)
+    return modes, flight_model(modes), phi
+
+
+def _after_impulse(rng, omega, phi, gap, rate):
+    """A state like one just after impacts: every mode with a share of an impulse in its
+    velocity and a small displacement, shifted along phi to the given gap and gap rate."""
+    deta = phi * rng.normal(0.0, 0.3, omega.size) / omega.size**0.5
+    eta = rng.normal(0.0, 1.0, omega.size) / omega**1.5
+    u = phi @ phi
+    eta += phi * (gap + 1.0 - phi @ eta) / u
+    deta += phi * (rate - phi @ deta) / u
+    return eta, deta
+
+
+@pytest.mark.parametrize("n, zeta, forced", [(64, 0.0, True), (200, 0.0, True),
+                                             (64, 0.02, True), (128, 0.0, False)])
+def test_certified_step_keeps_the_gap_below_the_allowance(n, zeta, forced):
+    """Dense samples of the textbook closed form (independent of the kernels' propagator)
+    over each certified step: no sample above the allowance."""
+    rng = np.random.default_rng(n)
+    modes, flight, phi = _many_modes(n, zeta, forced)
+    allowance = 1e-10
+    for trial in range(60):
+        t0 = rng.uniform(0.0, 3.0)
+        gap = -10.0 ** rng.uniform(-9, -5)
+        rate = 10.0 ** rng.uniform(-2, 1) * (1.0 if trial % 4 else -1.0)   # mostly approaching
+        eta, deta = _after_impulse(rng, modes.omega, phi, gap, rate)
+        horizon = 10.0 ** rng.uniform(-4, -1)
+        s = certified_step(t0, gap, rate, eta, deta, phi, flight, allowance, horizon, 1e-2)
+        assert 0.0 < s <= horizon
+        u = np.linspace(0.0, s, 1501)
+        g = -1.0 * np.ones_like(u)
+        for j in range(modes.omega.size):
+            g += phi[j] * _mode_at(eta[j], deta[j], t0, u, modes.omega[j], zeta, modes.b[j])
+        assert g.max() <= allowance + 1e-13, (trial, g.max(), s)
+
+
+def _mode_at(eta0, deta0, t0, u, omega, zeta, b):
+    """eta(t0 + u) of eta'' + 2 zeta omega eta' + omega^2 eta = b sin(Omega t) from
+    (eta0, deta0) at t0: the textbook particular solution plus naive.closed_form_flight's
+    free response to the rest (no mode of these scenes is near resonance)."""
+    c, s = math.cos(OMEGA_F * t0), math.sin(OMEGA_F * t0)
+    a = omega**2 - OMEGA_F**2
+    cc = 2.0 * zeta * omega * OMEGA_F
+    den = a * a + cc * cc
+    pa, pb = b * a / den, -b * cc / den             # particular: pa sin(W t) + pb cos(W t)
+    part0 = pa * s + pb * c                         # its value and rate at t0
+    dpart0 = OMEGA_F * (pa * c - pb * s)
+    part = pa * np.sin(OMEGA_F * (t0 + u)) + pb * np.cos(OMEGA_F * (t0 + u))
+    hom, _ = naive.closed_form_flight(eta0 - part0, deta0 - dpart0, u, omega, zeta, 0.0, 1.0)
+    return hom + part
+
+
+def test_cubic_bound_lengthens_the_steps_of_a_micro_impact():
+    """200 modes just after an impulse: the Taylor bound's step (M2 of every mode) is several
+    times shorter than the certified step."""
+    rng = np.random.default_rng(3)
+    modes, flight, phi = _many_modes(200, 0.0)
+    eta, deta = _after_impulse(rng, modes.omega, phi, -1e-9, 0.15)
+    horizon = 1e-6
+    amp = np.sqrt(deta**2 + modes.omega**2 * eta**2) + np.abs(modes.b) * horizon
+    m2 = np.sum(np.abs(phi) * (np.abs(modes.b) + (modes.omega + 2 * modes.decay) * amp))
+    taylor = quadratic_step(-1e-9, 0.15, m2, 1e-12, horizon)
+    s = certified_step(0.3, -1e-9, 0.15, eta, deta, phi, flight, 1e-12, horizon, 1e-2)
+    assert s >= 3.0 * taylor
