@@ -10,6 +10,7 @@ stop and keep flying.
 from __future__ import annotations
 
 from dataclasses import dataclass
+import math
 from functools import lru_cache
 
 import numpy as np
@@ -73,11 +74,26 @@ def _held_beam(phi_key, omega_key, zeta):
     a[m:, :m] = -q.T @ k @ q
     a[m:, m:] = -q.T @ c @ q
     d, v = np.linalg.eig(a) if m else (np.zeros(0, complex), np.zeros((0, 0), complex))
-    if m and np.linalg.cond(v) > MAX_EIGENVECTOR_CONDITION:
-        raise ValueError(f"the sticking phase of this scene is ill-conditioned (eigenvector "
-                         f"condition {np.linalg.cond(v):.3g}); reduce beam.damping or beam.modes")
-    vinv = np.linalg.inv(v) if m else v
+    vinv = _inverse_if_conditioned(v) if m else v
     return touch, q, k, c, d, v, vinv
+
+
+def _inverse_if_conditioned(v):
+    """V^-1, or the ValueError of an eigenvector matrix with 2-norm condition above
+    MAX_EIGENVECTOR_CONDITION.  The condition is bounded first by the 1- and inf-norms of V
+    and V^-1 (||A||_2 <= sqrt(||A||_1 ||A||_inf)): below the limit that settles it, and the
+    SVD, which took half of the build at 200 modes, is needed only above it."""
+    try:
+        vinv = np.linalg.inv(v)
+    except np.linalg.LinAlgError:
+        vinv = None
+    if vinv is not None:
+        bound = math.sqrt(np.linalg.norm(v, 1) * np.linalg.norm(v, np.inf)
+                          * np.linalg.norm(vinv, 1) * np.linalg.norm(vinv, np.inf))
+        if bound <= MAX_EIGENVECTOR_CONDITION or np.linalg.cond(v) <= MAX_EIGENVECTOR_CONDITION:
+            return vinv
+    raise ValueError(f"the sticking phase of this scene is ill-conditioned (eigenvector "
+                     f"condition {np.linalg.cond(v):.3g}); reduce beam.damping or beam.modes")
 
 
 def stick_system(phi_impact, omega, zeta, modal_force):
