@@ -9,6 +9,14 @@ import joblib
 
 from ..parallel import one_thread
 
+LOKY_BATCH_SIZE = "auto"
+"""Chunks per loky dispatch.  Each dispatch costs the parent ~1 ms of CPU (pickling the task
+and the sweep spec, unpickling the result, loky's bookkeeping) and the worker about as much:
+with 2 workers on 2 cores that time is taken from the points.  joblib's "auto" batches fast
+chunks together (a batch lasting ~0.2 s) and splits the last ones finely, so the cores still
+finish together.  Batching only groups chunks: which chunks exist, and what each computes, is
+unchanged."""
+
 
 def run_chunk(compute, spec, n_modes: int, chunk_id: int, pieces):
     """Worker entry point: one chunk in, (chunk_id, arrays) out.  Pure: writes no files."""
@@ -64,9 +72,12 @@ class Backend:
         if self.dask:
             config = joblib.parallel_config(backend="dask")
             n_jobs = -1
+            batch_size = 1
         else:
             config = joblib.parallel_config(backend="loky", inner_max_num_threads=1)
             n_jobs = self.jobs
+            batch_size = LOKY_BATCH_SIZE
         with config:
-            parallel = joblib.Parallel(n_jobs=n_jobs, return_as="generator_unordered", batch_size=1)
+            parallel = joblib.Parallel(n_jobs=n_jobs, return_as="generator_unordered",
+                                       batch_size=batch_size)
             yield from parallel(joblib.delayed(run_chunk)(*t) for t in tasks)
