@@ -43,6 +43,7 @@ MAX_ROOT_ITERATIONS = 200
 MAX_GRAZE_ITERATIONS = 40
 UNIT_ROUNDOFF = 2.0 ** -53
 CUBIC_NEWTON_STEPS = 6
+CUBIC_GAIN = 0.5   # try the cubic bound where its curvature is below this fraction of M2
 
 
 @inline_kernel
@@ -145,12 +146,12 @@ def certified_step(t, g, dg, eta, deta, phi_i, flight, allowance, horizon, graze
     decay = flight.decay
     b = flight.b
     forcing_omega = flight.forcing_omega if flight.forced else 0.0
-    drive = math.sin(forcing_omega * t)
     m2_all = 0.0
     g0_mix = g
     g1_mix = dg
     m2_mix = 0.0
-    g2 = 0.0
+    g2_free = 0.0          # g'' = g2_free + sin(Omega t) phi_b
+    phi_b = 0.0
     m3 = 0.0
     for j in range(omega.shape[0]):
         amp_h = math.sqrt(deta[j] * deta[j] + omega[j] * omega[j] * eta[j] * eta[j]) \
@@ -158,7 +159,8 @@ def certified_step(t, g, dg, eta, deta, phi_i, flight, allowance, horizon, graze
         aphi = abs(phi_i[j])
         mj = aphi * (abs_b[j] + wfac[j] * amp_h)
         m2_all += mj
-        g2 += phi_i[j] * (b[j] * drive - 2.0 * decay[j] * deta[j] - omega[j] * omega[j] * eta[j])
+        g2_free -= phi_i[j] * (2.0 * decay[j] * deta[j] + omega[j] * omega[j] * eta[j])
+        phi_b += phi_i[j] * b[j]
         m3 += aphi * (abs_b[j] * forcing_omega + omega[j] * omega[j] * amp_h) \
             + 2.0 * decay[j] * mj
         pos = phi_i[j] * eta[j]
@@ -170,10 +172,13 @@ def certified_step(t, g, dg, eta, deta, phi_i, flight, allowance, horizon, graze
         else:
             m2_mix += mj
     s = quadratic_step(g, dg, m2_all, allowance, horizon)
-    # g'' as summed here is within a few rounding units of M2 of the true one
-    s_cubic = cubic_step(g, dg, g2 + 8.0 * UNIT_ROUNDOFF * m2_all, m3, allowance, horizon)
-    if s_cubic > s:
-        s = s_cubic
+    if s < horizon and max(g2_free + abs(phi_b), 0.0) + m3 * s / 3.0 < CUBIC_GAIN * m2_all:
+        # the cubic bound's curvature over this step is well below M2: worth its cost
+        g2 = g2_free + (phi_b * math.sin(forcing_omega * t) if flight.forced else 0.0)
+        # g'' as summed here is within a few rounding units of M2 of the true one
+        s_cubic = cubic_step(g, dg, g2 + 8.0 * UNIT_ROUNDOFF * m2_all, m3, allowance, horizon)
+        if s_cubic > s:
+            s = s_cubic
     if g0_mix < -graze_window:
         s = max(s, quadratic_step(g0_mix, g1_mix, m2_mix, -graze_window, horizon))
     if s <= 0.0:
