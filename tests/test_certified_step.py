@@ -80,7 +80,7 @@ def test_certified_step_keeps_the_gap_below_the_allowance(n, zeta, forced):
         rate = 10.0 ** rng.uniform(-2, 1) * (1.0 if trial % 4 else -1.0)   # mostly approaching
         eta, deta = _after_impulse(rng, modes.omega, phi, gap, rate)
         horizon = 10.0 ** rng.uniform(-4, -1)
-        s = certified_step(t0, gap, rate, eta, deta, phi, flight, allowance, horizon, 1e-2)
+        s = certified_step(t0, gap, rate, eta, deta, phi, flight, allowance, horizon, 1e-2, False)
         assert 0.0 < s <= horizon
         u = np.linspace(0.0, s, 1501)
         g = -1.0 * np.ones_like(u)
@@ -115,5 +115,5 @@ def test_cubic_bound_lengthens_the_steps_of_a_micro_impact():
     amp = np.sqrt(deta**2 + modes.omega**2 * eta**2) + np.abs(modes.b) * horizon
     m2 = np.sum(np.abs(phi) * (np.abs(modes.b) + (modes.omega + 2 * modes.decay) * amp))
     taylor = quadratic_step(-1e-9, 0.15, m2, 1e-12, horizon)
-    s = certified_step(0.3, -1e-9, 0.15, eta, deta, phi, flight, 1e-12, horizon, 1e-2)
+    s = certified_step(0.3, -1e-9, 0.15, eta, deta, phi, flight, 1e-12, horizon, 1e-2, False)
     assert s >= 3.0 * taylor

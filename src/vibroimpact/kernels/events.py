@@ -126,9 +126,11 @@ def _cubic_excess(u, g1, c2, m3, rhs):
 
 
 @inline_kernel
-def certified_step(t, g, dg, eta, deta, phi_i, flight, allowance, horizon, graze_window):
+def certified_step(t, g, dg, eta, deta, phi_i, flight, allowance, horizon, graze_window,
+                   leaving):
     """A step s <= horizon over which g provably stays below ``allowance`` (t: the absolute
-    time of the point, for the forcing in g'').
+    time of the point, for the forcing in g''; ``leaving``: the point is on the stop, just
+    after an impact).
 
     Three valid bounds, the largest step wins: the Taylor bound of the module docstring; a
     mixed one in which each fast mode whose contribution over the horizon is better bounded
@@ -138,7 +140,10 @@ def certified_step(t, g, dg, eta, deta, phi_i, flight, allowance, horizon, graze
     short against the fast modes' periods), and the convergence to a root remains.
     The mixed bound is only used where it keeps g below -graze_window, so every approach
     closer than that is walked with Taylor steps, whose ends straddle its maximum (the
-    grazing margin is measured there).
+    grazing margin is measured there).  The step that leaves the stop is a Taylor (or mixed)
+    step: the chatter rule -- back into the stop within one certified step of leaving it, the
+    beam is held -- is defined on it, so the bounce heights at which a chatter hands over to
+    sticking do not depend on the cubic bound.
     """
     omega = flight.omega
     abs_b = flight.abs_b
@@ -172,7 +177,8 @@ def certified_step(t, g, dg, eta, deta, phi_i, flight, allowance, horizon, graze
         else:
             m2_mix += mj
     s = quadratic_step(g, dg, m2_all, allowance, horizon)
-    if s < horizon and max(g2_free + abs(phi_b), 0.0) + m3 * s / 3.0 < CUBIC_GAIN * m2_all:
+    if (not leaving and s < horizon
+            and max(g2_free + abs(phi_b), 0.0) + m3 * s / 3.0 < CUBIC_GAIN * m2_all):
         # the cubic bound's curvature over this step is well below M2: worth its cost
         g2 = g2_free + (phi_b * math.sin(forcing_omega * t) if flight.forced else 0.0)
         # g'' as summed here is within a few rounding units of M2 of the true one

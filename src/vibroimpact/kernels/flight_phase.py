@@ -38,7 +38,7 @@ def flight_step(flight, stop, law, tol, t_end, buf, counters, base, point):
         h = tol.scan_dt
     else:
         h = certified_step(t_a, g_a, dg_a, buf.eta, buf.deta, stop.phi, flight, tol.penetration,
-                           horizon, tol.grazing_window)
+                           horizon, tol.grazing_window, point.leaving)
     t_b = t_end if h >= t_end - t_a else t_a + h
     if t_b <= t_a:
         t_b = np.nextafter(t_a, math.inf)
