@@ -21,13 +21,21 @@ sweep first, untimed):
   process on the machine), not that they did more work.
 - ``kernel_only_s``: the same 1000 points through ``simulate.prepare`` + ``simulate.run`` in a
   plain loop in this process (no sweep machinery): the floor for one core.
-- memory: sampled every 20 ms with psutil while the sweep runs: peak PSS and RSS of this
+- memory (in one more, untimed run per job count: the sampler itself takes CPU): sampled
+  every 20 ms with psutil while the sweep runs: peak PSS and RSS of this
   process plus its children (the loky workers; only for jobs > 1) -- PSS divides shared pages
   between processes, so its sum is the physical memory used; the RSS sum counts the shared
   libraries once per process.  Also ``ru_maxrss_self_mb`` (getrusage, this process alone).
 - ``single_simulation``: one 250-period run of the core benchmark's scene (omega = 1.63 pi^2,
   R = 0.8, undamped) in this process, periods per second, next to the figure in
   ``benchmarks/results/vs_scipy.json`` when that file exists.
+- ``parent_cpu_s``: CPU seconds of this process alone during a sweep: with 2 jobs on 2 cores
+  it is taken from the workers (dispatch, pickling, loky's threads).
+- ``diagnosis`` (needs no idle core): the sweep's chunks run through ``run_chunk`` in this
+  process and in one loky worker, interleaved, CPU and wall seconds summed over the chunks
+  (medians of ``--repeats``): what a worker adds per point; the pickled size of a task and of
+  a chunk's result; and the first chunk in a fresh worker (loading the kernels from numba's
+  cache).
 
 The machine is shared: compare the columns of one run, not absolute times across runs.
 """
@@ -138,6 +146,53 @@ def cpu_seconds(children: bool) -> float:
     return total
 
 
+def diagnose(spec, repeats):
+    """Per-chunk cost in this process against one loky worker, pickled sizes, first chunk in a
+    fresh worker (see the module docstring)."""
+    import dataclasses
+    import pickle
+
+    from joblib.externals.loky import get_reusable_executor
+
+    from vibroimpact.sweep.backends import run_chunk
+    from vibroimpact.sweep.kinds import SWEEP_KINDS
+
+    kind = SWEEP_KINDS[spec.kind]
+    work = dataclasses.replace(spec, text="")
+    tasks = [(kind.compute, work, spec.n_modes_max, c.id, tuple((p[0], p[1], None) for p in c.pieces))
+             for c in kind.plan(spec)]
+    executor = get_reusable_executor(max_workers=1, reuse=False)
+    t0 = time.perf_counter()
+    executor.submit(_timed_chunk, tasks[0]).result()
+    first = time.perf_counter() - t0
+    for task in tasks:                                  # warm both sides
+        executor.submit(_timed_chunk, task).result()
+        _timed_chunk(task)
+    sums = {"in_process": [], "one_worker": []}
+    for _ in range(repeats):
+        sums["in_process"].append(np.sum([_timed_chunk(t)[:2] for t in tasks], axis=0))
+        futures = [executor.submit(_timed_chunk, t) for t in tasks]
+        sums["one_worker"].append(np.sum([f.result()[:2] for f in futures], axis=0))
+    executor.shutdown()
+    out = {k: {"wall_s": float(np.median([v[0] for v in vals])),
+               "cpu_s": float(np.median([v[1] for v in vals]))} for k, vals in sums.items()}
+    out["worker_cpu_over_in_process"] = out["one_worker"]["cpu_s"] / out["in_process"]["cpu_s"]
+    result = run_chunk(*tasks[0])
+    out.update(chunks=len(tasks), task_bytes=len(pickle.dumps(tasks[0], protocol=5)),
+               result_bytes=len(pickle.dumps(result, protocol=5)),
+               fresh_worker_first_chunk_s=first)
+    return out
+
+
+def _timed_chunk(task):
+    """(wall s, CPU s) of ``run_chunk(*task)`` where it runs."""
+    from vibroimpact.sweep.backends import run_chunk
+
+    c0, w0 = time.process_time(), time.perf_counter()
+    run_chunk(*task)
+    return time.perf_counter() - w0, time.process_time() - c0
+
+
 def kernel_only(spec):
     """prepare + run for every point in a plain loop (no reduction, no sweep machinery)."""
     t0 = time.perf_counter()
@@ -189,44 +244,55 @@ def main(argv=None):
 
     spec = make_spec(args.points, args.transient, args.record)
     periods = args.points * (args.transient + args.record)
+    load_start = os.getloadavg()
     warm = make_spec(16, 5, 5)
     for jobs in args.jobs:                         # compile, start and warm the workers
         sw.run_sweep(warm, jobs=jobs)
     results = {}
     for r in range(args.repeats):
         for jobs in (args.jobs if r % 2 == 0 else args.jobs[::-1]):   # alternate the order
-            with PeakMemory(children=jobs > 1) as mem:
-                c0 = cpu_seconds(jobs > 1)
-                t0 = time.perf_counter()
-                ds = sw.run_sweep(spec, jobs=jobs)
-                wall = time.perf_counter() - t0
-                cpu = cpu_seconds(jobs > 1) - c0
+            c0 = cpu_seconds(jobs > 1)
+            p0 = time.process_time()
+            t0 = time.perf_counter()
+            ds = sw.run_sweep(spec, jobs=jobs)
+            wall = time.perf_counter() - t0
+            parent = time.process_time() - p0
+            cpu = cpu_seconds(jobs > 1) - c0
             entry = results.setdefault(jobs, {"wall_s_samples": [], "point_s_sum_samples": [],
                                               "memory_mb_samples": []})
             entry["wall_s_samples"].append(wall)
             entry.setdefault("cpu_s_samples", []).append(cpu)
+            entry.setdefault("parent_cpu_s_samples", []).append(parent)
             entry["point_s_sum_samples"].append(float(ds.wall_time.sum()))
-            entry["memory_mb_samples"].append(mem.mb())
             statuses = ds.attrs["statuses"]
+    # memory in separate, untimed runs: the sampler reads /proc/*/smaps every 20 ms, which
+    # cost the parent ~0.3 s of CPU per 2-job sweep -- taken from the workers on 2 cores
+    for jobs in args.jobs:
+        with PeakMemory(children=jobs > 1) as mem:
+            sw.run_sweep(spec, jobs=jobs)
+        results[jobs]["memory_mb_samples"].append(mem.mb())
     base = statistics.median(results[args.jobs[0]]["wall_s_samples"])
     for jobs, e in results.items():
         e["wall_s"] = statistics.median(e["wall_s_samples"])
         e["wall_s_min"] = min(e["wall_s_samples"])
         e["point_s_sum"] = statistics.median(e["point_s_sum_samples"])
         e["cpu_s"] = statistics.median(e["cpu_s_samples"])
+        e["parent_cpu_s"] = statistics.median(e["parent_cpu_s_samples"])
         for key in ("rss_self", "pss_self", "rss_total", "pss_total"):
             e[f"peak_{key}_mb"] = max(m[key] for m in e["memory_mb_samples"])
         e["speedup"] = base / e["wall_s"]
         e["speedup_of_minima"] = min(results[args.jobs[0]]["wall_s_samples"]) / e["wall_s_min"]
         e["periods_per_s_per_core"] = periods / e["wall_s"] / jobs
         e["overhead_and_idle_s"] = e["wall_s"] * jobs - e["point_s_sum"]
+    diagnosis = diagnose(spec, args.repeats)
     k_only = kernel_only(spec)
     single = single_simulation()
     report = {
         "benchmark": "sweep_throughput",
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
         "machine": {"platform": platform.platform(), "cpu_count": os.cpu_count(),
-                    "loadavg_at_end": os.getloadavg()},
+                    "loadavg_at_start": load_start, "loadavg_at_end": os.getloadavg()},
+        "diagnosis": diagnosis,
         "versions": {"vibroimpact": vibroimpact.__version__, "python": platform.python_version(),
                      "numpy": np.__version__},
         "problem": {"points": args.points, "transient_periods": args.transient,
@@ -246,15 +312,23 @@ def main(argv=None):
         "targets": {"wall_s_2_jobs": 4.0, "speedup_2_jobs": 1.8, "peak_rss_mb": 500},
     }
     print(f"sweep_throughput: {args.points} omega values x ({args.transient} + {args.record}) periods, "
-          f"4 modes, continuation none, warm; median of {args.repeats}; load avg at end "
-          f"{os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+          f"4 modes, continuation none, warm; 1 and 2 jobs interleaved, median of {args.repeats}; "
+          f"load avg (1, 5, 15 min) at start {load_start}, at end {os.getloadavg()} on "
+          f"{os.cpu_count()} cores")
     print(f"{'jobs':>4} {'wall s':>8} {'speedup':>8} {'min s':>7} {'speedup':>8} {'periods/s/core':>15} {'points sum s':>13} "
-          f"{'CPU s':>7} {'overhead+idle s':>16} {'PSS MB':>7} {'RSS MB':>7}")
+          f"{'CPU s':>7} {'parent CPU s':>13} {'overhead+idle s':>16} {'PSS MB':>7} {'RSS MB':>7}")
     for jobs, e in results.items():
         print(f"{jobs:>4} {e['wall_s']:>8.3f} {e['speedup']:>8.2f} {e['wall_s_min']:>7.3f} "
               f"{e['speedup_of_minima']:>8.2f} {e['periods_per_s_per_core']:>15.0f} "
-              f"{e['point_s_sum']:>13.3f} {e['cpu_s']:>7.2f} {e['overhead_and_idle_s']:>16.3f} "
+              f"{e['point_s_sum']:>13.3f} {e['cpu_s']:>7.2f} {e['parent_cpu_s']:>13.3f} "
+              f"{e['overhead_and_idle_s']:>16.3f} "
               f"{e['peak_pss_total_mb']:>7.0f} {e['peak_rss_total_mb']:>7.0f}")
+    d = diagnosis
+    print(f"diagnosis, {d['chunks']} chunks through run_chunk, summed: in this process CPU "
+          f"{d['in_process']['cpu_s']:.3f} s (wall {d['in_process']['wall_s']:.3f}); in one loky "
+          f"worker CPU {d['one_worker']['cpu_s']:.3f} s (wall {d['one_worker']['wall_s']:.3f}): "
+          f"x{d['worker_cpu_over_in_process']:.3f}; pickled task {d['task_bytes']} B, result "
+          f"{d['result_bytes']} B; first chunk in a fresh worker (its start, imports and kernels from the cache) {d['fresh_worker_first_chunk_s']:.3f} s")
     print(f"kernel only (prepare + run, plain loop, 1 core): {k_only:.3f} s = "
           f"{periods / k_only:.0f} periods/s")
     line = (f"single simulation ({single['scene']}, {single['periods']} periods): "
