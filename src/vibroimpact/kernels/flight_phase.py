@@ -62,7 +62,9 @@ def flight_step(flight, stop, law, tol, t_end, buf, counters, base, point):
         if g_b < -noise_b:
             decisions = 0
             leaving = False
-        return Point(t_b, g_b, dg_b, t_b - t_a, leaving, decisions), t_b, FLIGHT, st.OK
+        # a step leaving the stop is a short Taylor step (certified_step): no guide to the next
+        step = point.step if point.leaving else t_b - t_a
+        return Point(t_b, g_b, dg_b, step, leaving, decisions), t_b, FLIGHT, st.OK
     if point.leaving and not law.penalty:
         # back into the stop within one certified step of leaving it
         return point, t_a, DECISION, st.OK
