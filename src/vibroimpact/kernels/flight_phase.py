@@ -37,8 +37,8 @@ def flight_step(flight, stop, law, tol, t_end, buf, counters, base, point):
     if tol.scan_dt > 0.0:
         h = tol.scan_dt
     else:
-        h = certified_step(g_a, dg_a, buf.eta, buf.deta, stop.phi, flight.omega, flight.abs_b,
-                           flight.step_rate, tol.penetration, horizon, tol.grazing_window)
+        h = certified_step(t_a, g_a, dg_a, buf.eta, buf.deta, stop.phi, flight, tol.penetration,
+                           horizon, tol.grazing_window, point.leaving)
     t_b = t_end if h >= t_end - t_a else t_a + h
     if t_b <= t_a:
         t_b = np.nextafter(t_a, math.inf)
@@ -62,7 +62,9 @@ def flight_step(flight, stop, law, tol, t_end, buf, counters, base, point):
         if g_b < -noise_b:
             decisions = 0
             leaving = False
-        return Point(t_b, g_b, dg_b, t_b - t_a, leaving, decisions), t_b, FLIGHT, st.OK
+        # a step leaving the stop is a short Taylor step (certified_step): no guide to the next
+        step = point.step if point.leaving else t_b - t_a
+        return Point(t_b, g_b, dg_b, step, leaving, decisions), t_b, FLIGHT, st.OK
     if point.leaving and not law.penalty:
         # back into the stop within one certified step of leaving it
         return point, t_a, DECISION, st.OK
