@@ -9,7 +9,8 @@ One forced vibro-impact problem (dimensionless), solved three ways:
   that does its own event handling (sign test of g at the output steps, safeguarded Newton on
   CyRK's dense output).  ``nbsolve2_ivp`` has no event support (CyRK 0.20: the wrapper passes
   ``events_ptr = 0``), so this is the only way.
-* **The engine**: ``vibroimpact.simulate(scene)``.
+* **The engine**: ``vibroimpact.simulate(scene)`` with the solver's defaults (energy audit on),
+  the path users get; also with ``solver.energy_audit = false`` for reference.
 
 Problem: pinned-pinned beam, N = 4 modes, phi_j(x) = sqrt(2) sin(j pi x), omega_j = (j pi)^2,
 undamped; flight eta_j'' + omega_j^2 eta_j = phi_j(x_f) F sin(Omega t), F = 72, x_f = 0.5,
@@ -286,11 +287,15 @@ def engine_available():
         return False
 
 
-def build_engine(scene_path):
+def build_engine(scene_path, energy_audit=None):
+    """``run(t_end)`` of ``simulate`` on the scene as given (the default path: the scene file
+    leaves the solver at its defaults), or with ``solver.energy_audit`` set."""
     import vibroimpact
     from vibroimpact.scene import with_value
 
     base = vibroimpact.load_scene(str(scene_path))
+    if energy_audit is not None:
+        base = with_value(base, "solver.energy_audit", bool(energy_audit))
 
     def run(t_end):
         ds = vibroimpact.simulate(with_value(base, "solver.t_end", float(t_end)))
@@ -470,6 +475,14 @@ def main(argv=None):
                 methods[long_name] = lambda: eng_run(long_t_end)
                 meta[long_name] = {"description": "the same call over a longer horizon"}
                 periods_of[long_name] = opts.engine_periods
+                quiet_run = build_engine(opts.scene, energy_audit=False)
+                quiet_run(t_end)
+                for periods in (opts.periods, opts.engine_periods):
+                    name = f"engine, audit off, {periods:g} periods"
+                    methods[name] = (lambda te: lambda: quiet_run(te))(periods * PERIOD)
+                    meta[name] = {"description": "simulate with solver.energy_audit = false "
+                                                 "(not the default)"}
+                    periods_of[name] = periods
                 engine_ok = True
         else:
             print("engine not importable (run with PYTHONPATH=src); engine skipped", flush=True)
