@@ -117,3 +117,46 @@ def test_cubic_bound_lengthens_the_steps_of_a_micro_impact():
     taylor = quadratic_step(-1e-9, 0.15, m2, 1e-12, horizon)
     s = certified_step(0.3, -1e-9, 0.15, eta, deta, phi, flight, 1e-12, horizon, 1e-2, False)
     assert s >= 3.0 * taylor
+
+
+@pytest.mark.parametrize("n, zeta", [(4, 0.0), (4, 0.02), (8, 0.0)])
+def test_bounce_step_is_convex_with_one_return(n, zeta):
+    """Just after an impact (on the stop, moving away, a strong push driving it back:
+    g'' > 0), a bounce step that ``bounce_step`` certifies keeps g convex over it, so g stays
+    below its chord (and the larger end value), and a step that ends inside the stop crosses
+    it exactly once
+    (dense samples of the textbook closed form, independent of the kernels' propagator)."""
+    from vibroimpact.kernels.events import bounce_step, gap_curvature
+
+    rng = np.random.default_rng(10 + n)
+    omega = frequencies(n)[::2]
+    phi = mode_shapes(0.5, n)[::2]
+    b = phi * 2e4                                      # a push stronger than the beam's spring
+    modes = Modes(omega=omega, decay=zeta * omega, omega_d=omega * math.sqrt(1 - zeta**2), b=b,
+                  forcing_omega=OMEGA_F, forced=True)
+    flight = flight_model(modes)
+    proved = crossed = 0
+    for trial in range(200):
+        t0 = (0.5 * math.pi + rng.uniform(-0.3, 0.3)) / OMEGA_F     # the push near its top
+        rate = -10.0 ** rng.uniform(-6, -1)
+        eta, deta = _after_impulse(rng, omega, phi, 0.0, rate)
+        deta *= 10.0 ** rng.uniform(-4, 0)             # bounces of every size
+        deta += phi * (rate - phi @ deta) / (phi @ phi)
+        g0, dg0 = phi @ eta - 1.0, phi @ deta
+        s, ddg = bounce_step(t0, g0, dg0, eta, deta, phi, flight, 1.0)
+        assert ddg == pytest.approx(gap_curvature(t0, eta, deta, flight, phi))
+        if s == 0.0:
+            continue
+        proved += 1
+        u = np.linspace(0.0, s, 2001)
+        g = -1.0 * np.ones_like(u)
+        for j in range(omega.size):
+            g += phi[j] * _mode_at(eta[j], deta[j], t0, u, omega[j], zeta, b[j])
+        scale = 1e-13 * (1.0 + np.sum(np.abs(phi * eta)))
+        chord = g[0] + (g[-1] - g[0]) * u / s           # a convex g lies below its chord
+        assert np.all(g <= chord + scale), trial
+        if g[-1] > scale:
+            crossed += 1
+            first = np.argmax(g > scale)               # once inside the stop it stays in:
+            assert np.all(g[first:] > -scale)           # one crossing, the return
+    assert proved >= 20 and crossed >= 10, (proved, crossed)

@@ -112,7 +112,7 @@ def test_root_state_is_outside_the_stop(n_modes, depth):
     g_lo = _gap(phi, eta0 * np.cos(omega * lo))
     g_hi = _gap(phi, eta0 * np.cos(omega * t_max))
     assert g_lo < 0.0 < g_hi
-    t, ok, its = refine_gap_root(lo, t_max, g_lo, g_hi, base, flight, phi, TIME_RTOL,
+    t, ok, its = refine_gap_root(lo, t_max, g_lo, g_hi, np.nan, base, flight, phi, TIME_RTOL,
                                  flight.time_scale, eta, deta)
     assert ok and its < 60
     assert _gap(phi, eta) <= 0.0

@@ -29,6 +29,12 @@ follows it by M3 >= |g^(3)| over the horizon:
 from eta^(3) = b Omega cos(Omega t) - 2 a eta'' - omega^2 eta'.  Where the fast modes
 throttle M2 (micro-impacts at N = 200: steps of 1e-8, omega_max s ~ 4e-4) its steps are
 several times longer (``cubic_step``).
+
+A bounce needs no step inside it.  Just after an impact whose force drives the beam back
+(g'' > 0), g is convex over any step with g''(t) > M3 s; it then lies below its chord, so the
+step is certified whatever its length, and if it ends inside the stop it holds exactly one
+root, the next impact.  ``bounce_step`` aims a quarter past the return the parabola predicts:
+an accumulating bounce sequence costs one step a bounce instead of ~20 Taylor steps.
 """
 
 import math
@@ -193,6 +199,40 @@ def certified_step(t, g, dg, eta, deta, phi_i, flight, allowance, horizon, graze
 
 
 @inline_kernel
+def gap_jerk_bound(eta, deta, phi_i, flight, horizon):
+    """M3 >= |g'''| over [t, t + horizon] from the state at t (the module docstring's M3,
+    which ``certified_step`` accumulates in its own loop)."""
+    m3 = 0.0
+    for j in range(phi_i.shape[0]):
+        a = flight.decay[j]
+        w = flight.omega[j]
+        b = flight.abs_b[j]
+        amp = math.sqrt(deta[j] * deta[j] + w * w * eta[j] * eta[j]) + b * horizon
+        m3 += abs(phi_i[j]) * (b * flight.forcing_omega + 2.0 * a * (b + (w + 2.0 * a) * amp)
+                               + w * w * amp)
+    return m3
+
+
+@inline_kernel
+def bounce_step(t, g, dg, eta, deta, phi_i, flight, limit):
+    """A step over which g is provably convex, or 0: a whole bounce off the stop at once;
+    returns (step, g'').
+
+    For the short bounce just after an impact (g ~ 0, g' < 0, g'' > 0: the force drives the
+    beam back into the stop) Taylor steps creep towards the return, ~20 a bounce in an
+    accumulating sequence.  This aims a quarter past the return that the parabola
+    g + g' s + g'' s^2/2 predicts and certifies the step by convexity: g'' >= g''(t) - M3 s > 0
+    over it (``gap_jerk_bound``).  Then g <= max(g(t), g(t + s)) on the step, and if its end
+    is inside the stop the step holds exactly one root (the next impact).
+    """
+    ddg = gap_curvature(t, eta, deta, flight, phi_i)
+    if not (dg < 0.0 and ddg > 0.0 and g <= 0.0):
+        return 0.0, ddg
+    s = min(1.25 * (-dg + math.sqrt(dg * dg - 2.0 * ddg * g)) / ddg, limit)
+    return (s if ddg > gap_jerk_bound(eta, deta, phi_i, flight, s) * s else 0.0), ddg
+
+
+@inline_kernel
 def newton_bisect_step(x, f, df, lo, hi):
     """One safeguarded Newton step for f = 0 inside [lo, hi]; bisect when Newton leaves it."""
     if df != 0.0:
@@ -251,16 +291,17 @@ def bracket_step(x, f, df, safe, unsafe, noise, xtol, hops):
 
 
 @kernel
-def refine_gap_root(lo, hi, g_lo, g_hi, base, flight, phi_i, time_rtol, time_scale, eta_out,
-                    deta_out):
+def refine_gap_root(lo, hi, g_lo, g_hi, guess, base, flight, phi_i, time_rtol, time_scale,
+                    eta_out, deta_out):
     """Root of g in [lo, hi] (g_lo < 0 < g_hi) of the flight from ``base``, its state into
-    (eta_out, deta_out); returns (time, ok, iterations).
+    (eta_out, deta_out); returns (time, ok, iterations).  The search starts at ``guess`` if
+    that is inside the bracket, else at the secant point.
 
     Safeguarded Newton on the bracket (``bracket_step``): the time returned has g <= 0 and
     is within time_rtol (|t| + time_scale) of the root, or, near grazing, within the
     resolution of float64 g (the error is then about 4 u (1 + sum |phi_j eta_j|) / |g'|).
     """
-    x = hi - g_hi * (hi - lo) / (g_hi - g_lo)
+    x = guess if lo < guess < hi else hi - g_hi * (hi - lo) / (g_hi - g_lo)
     safe = lo
     unsafe = hi
     hops = 0

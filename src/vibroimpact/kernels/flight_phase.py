@@ -9,7 +9,8 @@ from . import records as rec
 from . import status as st
 from ._jit import inline_kernel, kernel
 from .decisions import dot
-from .events import certified_step, gap_noise, refine_gap_maximum, refine_gap_root
+from .events import (bounce_step, certified_step, gap_noise, refine_gap_maximum,
+                     refine_gap_root)
 from .exact_state import DECISION, EVENT, FLIGHT, Point
 from .flight import flight_state
 
@@ -39,6 +40,18 @@ def flight_step(flight, stop, law, tol, t_end, buf, counters, base, point):
     else:
         h = certified_step(t_a, g_a, dg_a, buf.eta, buf.deta, stop.phi, flight, tol.penetration,
                            horizon, tol.grazing_window, point.leaving)
+    bounce = False
+    if point.leaving and tol.scan_dt <= 0.0:
+        # just off the stop: the whole bounce in one step where convexity certifies it
+        s, ddg = bounce_step(t_a, g_a, dg_a, buf.eta, buf.deta, stop.phi, flight, t_end - t_a)
+        if s > h:
+            h = s
+            bounce = True
+        elif ddg < 0.0:
+            # pulled away from the stop (a release at zero force): no bounce for the chatter
+            # rule to hand over, so every bound may certify the step
+            h = max(h, certified_step(t_a, g_a, dg_a, buf.eta, buf.deta, stop.phi, flight,
+                                      tol.penetration, horizon, tol.grazing_window, False))
     t_b = t_end if h >= t_end - t_a else t_a + h
     if t_b <= t_a:
         t_b = np.nextafter(t_a, math.inf)
@@ -65,19 +78,49 @@ def flight_step(flight, stop, law, tol, t_end, buf, counters, base, point):
         # a step leaving the stop is a short Taylor step (certified_step): no guide to the next
         step = point.step if point.leaving else t_b - t_a
         return Point(t_b, g_b, dg_b, step, leaving, decisions), t_b, FLIGHT, st.OK
-    if point.leaving and not law.penalty:
+    t_lo = t_a
+    g_lo = g_a
+    guess = math.nan
+    if bounce:
+        t_lo, g_lo, guess, bounce = _bounce_bracket(t_a, t_b, base, flight, stop, buf)
+    if point.leaving and not law.penalty and not bounce:
         # back into the stop within one certified step of leaving it
         return point, t_a, DECISION, st.OK
-    if g_a >= 0.0:
+    if g_a >= 0.0 and not bounce:
         # left the spring at rounding level above the stop and is back in at once
         _copy(buf.eta, buf.deta, eb, db)
         return point, t_a, EVENT, st.OK
-    t_star, ok, its = refine_gap_root(t_a, t_b, g_a, g_b, base, flight, stop.phi, tol.time_rtol,
-                                      flight.time_scale, eb, db)
+    t_star, ok, its = refine_gap_root(t_lo, t_b, g_lo, g_b, guess, base, flight, stop.phi,
+                                      tol.time_rtol, flight.time_scale, eb, db)
     counters[rec.ROOT_ITERATIONS] += its
     if not ok:
         return point, t_a, FLIGHT, st.ROOT_FAILED
     return point, t_star, EVENT, st.OK
+
+
+@inline_kernel
+def _bounce_bracket(t_a, t_b, base, flight, stop, buf):
+    """The safe end of a bounce step's bracket and where the root search starts; returns
+    (t_lo, g_lo, guess, resolved).
+
+    g is convex on the step, below zero between the stop it left and the return, so the
+    return the parabola predicted (4/5 of the step) is tried first: on the safe side it is
+    the bracket's end and its Newton point the start; else the step's middle is the end and
+    the prediction the start.  ``resolved`` is False when neither is clearly off the stop
+    (a bounce too shallow for float64).
+    """
+    eta = buf.scratch_eta
+    deta = buf.scratch_deta
+    t_p = t_a + 0.8 * (t_b - t_a)
+    flight_state(t_p - base.t, base.phase, base.eta, base.deta, flight, eta, deta)
+    g_p = dot(stop.phi, eta) - 1.0
+    dg_p = dot(stop.phi, deta)
+    if g_p < -gap_noise(stop.phi, eta):
+        return t_p, g_p, (t_p - g_p / dg_p if dg_p > 0.0 else math.nan), True
+    t_m = 0.5 * (t_a + t_b)
+    flight_state(t_m - base.t, base.phase, base.eta, base.deta, flight, eta, deta)
+    g_m = dot(stop.phi, eta) - 1.0
+    return t_m, g_m, t_p, g_m < -gap_noise(stop.phi, eta)
 
 
 @inline_kernel
