@@ -35,23 +35,24 @@ def flight_step(flight, stop, law, tol, t_end, buf, counters, base, point):
     eb = buf.trial_eta
     db = buf.trial_deta
     horizon = min(2.0 * point.step, t_end - t_a)
+    bounce = False
     if tol.scan_dt > 0.0:
         h = tol.scan_dt
     else:
-        h = certified_step(t_a, g_a, dg_a, buf.eta, buf.deta, stop.phi, flight, tol.penetration,
-                           horizon, tol.grazing_window, point.leaving)
-    bounce = False
-    if point.leaving and tol.scan_dt <= 0.0:
-        # just off the stop: the whole bounce in one step where convexity certifies it
-        s, ddg = bounce_step(t_a, g_a, dg_a, buf.eta, buf.deta, stop.phi, flight, t_end - t_a)
-        if s > h:
-            h = s
-            bounce = True
-        elif ddg < 0.0:
+        s_bounce = 0.0
+        taylor_only = point.leaving
+        if point.leaving:
+            # just off the stop: the whole bounce in one step where convexity certifies it
+            s_bounce, ddg = bounce_step(t_a, g_a, dg_a, buf.eta, buf.deta, stop.phi, flight,
+                                        t_end - t_a)
             # pulled away from the stop (a release at zero force): no bounce for the chatter
             # rule to hand over, so every bound may certify the step
-            h = max(h, certified_step(t_a, g_a, dg_a, buf.eta, buf.deta, stop.phi, flight,
-                                      tol.penetration, horizon, tol.grazing_window, False))
+            taylor_only = ddg >= 0.0
+        h = certified_step(t_a, g_a, dg_a, buf.eta, buf.deta, stop.phi, flight, tol.penetration,
+                           horizon, tol.grazing_window, taylor_only)
+        if s_bounce > h:
+            h = s_bounce
+            bounce = True
     t_b = t_end if h >= t_end - t_a else t_a + h
     if t_b <= t_a:
         t_b = np.nextafter(t_a, math.inf)
