@@ -21,7 +21,7 @@ LAYERS = {
     "kernels": 0, "_version": 0, "compiling": 0,
     "modal": 1, "scene": 1, "io": 1, "parallel": 1, "quantities": 1, "units": 1, "examples": 1,
     "engine": 2,
-    "sweep": 3, "convergence": 3, "analysis": 3,
+    "sweep": 3, "convergence": 3, "analysis": 3, "continuation": 3,
     "plot": 4,
     "reproduce": 5, "cli": 5, "__init__": 5, "__main__": 5,
 }

@@ -30,7 +30,7 @@ __all__ = ["open_results", "result_kind", "orbit_labels", "impact_map", "displac
 
 TWO_PI = 2.0 * math.pi
 
-KINDS = ("simulation", "bifurcation", "timing", "convergence")
+KINDS = ("simulation", "bifurcation", "timing", "convergence", "continuation")
 """What :func:`result_kind` returns."""
 
 _TITLES = {
@@ -38,6 +38,7 @@ _TITLES = {
     "vibroimpact bifurcation sweep": "bifurcation",
     "vibroimpact timing sweep": "timing",
     "vibroimpact modal convergence": "convergence",
+    "vibroimpact continuation": "continuation",
 }
 
 
@@ -80,7 +81,8 @@ def current_names(ds: xr.Dataset) -> xr.Dataset:
 
 
 def result_kind(ds: xr.Dataset) -> str:
-    """``"simulation"``, ``"bifurcation"``, ``"timing"`` or ``"convergence"`` (``ValueError`` if unknown)."""
+    """``"simulation"``, ``"bifurcation"``, ``"timing"``, ``"convergence"`` or
+    ``"continuation"`` (``ValueError`` if unknown)."""
     kind = ds.attrs.get("kind")
     if kind in KINDS:
         return str(kind)

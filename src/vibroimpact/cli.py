@@ -1,7 +1,7 @@
 """vibroimpact: simulate a pinned-pinned beam striking a rigid stop, and sweep its parameters.
 
-Commands: simulate, sweep, plot, reproduce, convergence, examples (``vibroimpact COMMAND
---help``).
+Commands: simulate, sweep, continue, plot, reproduce, convergence, examples (``vibroimpact
+COMMAND --help``).
 Every user error (bad scene, bad option, unwritable output) ends as one line on stderr and
 exit status 2, before any work starts and without leaving an output file behind; a simulation
 that ends with a status other than ok is written, and the command exits with status 1.
@@ -72,6 +72,7 @@ def _build_parser():
     swp.add_argument("--dask-local", type=_positive_int, default=None, metavar="N",
                      help="start a local Dask cluster of N worker processes")
     swp.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+    _add_continue_parser(sub)
     fig = sub.add_parser("plot", help="draw the figure of a dataset written by vibroimpact "
                          "(its caption beside it, in OUTPUT's stem .txt)",
                          description="Draw the figure of a simulation, sweep or convergence "
@@ -81,6 +82,10 @@ def _build_parser():
                                      "or 'convergence'")
     fig.add_argument("-o", "--output", required=True,
                      help="figure file: .png, .pdf, .svg or .jpg")
+    fig.add_argument("--over", action="append", default=None, metavar="DATASET",
+                     help="with a continuation dataset only: draw over it a bifurcation sweep "
+                     "of the same parameter (the brute-force diagram) or another branch; "
+                     "may be given several times")
     fig.add_argument("--dpi", type=_positive_int, default=200,
                      help="resolution of a raster figure, 10 to 1000 (default 200)")
     fig.add_argument("--quiet", action="store_true", help="print nothing on success")
@@ -239,13 +244,67 @@ def _plot(args):
     from .plot import caption_path, check_dpi, plot_dataset
 
     check_dpi(args.dpi)
-    if not os.path.exists(args.dataset):
-        raise ValueError(f"{args.dataset}: dataset file not found")
+    for path in [args.dataset] + (args.over or []):
+        if not os.path.exists(path):
+            raise ValueError(f"{path}: dataset file not found")
     _check_figure_path("-o", args.output)
-    plot_dataset(read_netcdf(args.dataset), args.output, dpi=args.dpi)
+    over = [read_netcdf(path) for path in args.over or []]
+    plot_dataset(read_netcdf(args.dataset), args.output, dpi=args.dpi, over=over)
     if not args.quiet:
         print(f"wrote {args.output} and its caption {caption_path(args.output)}")
     return 0
+
+
+def _add_continue_parser(sub):
+    con = sub.add_parser("continue", help="follow a periodic orbit in one scene parameter "
+                         "(pseudo-arclength continuation): multipliers, folds, period "
+                         "doublings, Neimark-Sacker points, grazing",
+                         description="Continue the periodic orbit of a continuation file "
+                         "([continuation]: parameter, start, stop, period; optional state, step, "
+                         "max_points) from start towards stop, around folds, and write the "
+                         "branch with its multipliers and special points (fold, period_doubling, "
+                         "neimark_sacker, grazing) to a netCDF dataset. The branch ends at a "
+                         "grazing or on leaving [start, stop]. Impulse and collocation laws, "
+                         "exact method.")
+    con.add_argument("continuation", metavar="CONT", help="continuation file (TOML), or the "
+                     "name of a shipped example (see 'vibroimpact examples')")
+    con.add_argument("-o", "--output", required=True, help="netCDF file to write")
+    con.add_argument("--quiet", action="store_true", help="print nothing unless it fails")
+
+
+def _continue(args):
+    from .continuation import load_continuation, run_continuation, write_branch
+    from .examples import resolve
+
+    spec = load_continuation(resolve(args.continuation, "continuation"))
+    _check_output_path(args.output)
+    start = time.perf_counter()
+    ds = run_continuation(spec)
+    elapsed = time.perf_counter() - start
+    write_branch(ds, args.output)
+    failed = ds.attrs["end_reason"].startswith("step too small")
+    if not args.quiet:
+        print(_branch_summary(ds, elapsed))
+        print(f"wrote {args.output}")
+    if failed:
+        print(f"vibroimpact: the branch ended early: {ds.attrs['end_reason']}", file=sys.stderr)
+        return EXIT_RUN_FAILED
+    return 0
+
+
+def _branch_summary(ds, elapsed) -> str:
+    """The branch's size, its end and a line per special point."""
+    a = ds.attrs
+    name = a["parameter"].rsplit(".", 1)[-1]
+    lines = [f"branch of period-{a['period']} orbits with {a['impacts_per_orbit']} impacts per "
+             f"orbit: {ds.sizes['point']} points in {elapsed:.3g} s; ended: {a['end_reason']}"]
+    ratio = f"special_{name}_ratio" in ds
+    for i in range(ds.sizes["special"]):
+        value = float(ds[f"special_{name}"].values[i])
+        where = (f"{a['parameter']} = {value:.10g}"
+                 + (f" ({float(ds[f'special_{name}_ratio'].values[i]):.6f} omega_1)" if ratio else ""))
+        lines.append(f"  {ds.special_kind.values[i]:<16} at {where}: {ds.special_detail.values[i]}")
+    return "\n".join(lines)
 
 
 def _add_reproduce_parser(sub):
@@ -375,7 +434,8 @@ def main(argv=None):
 
     show_on_stderr(not getattr(args, "quiet", False))
     try:
-        return {"simulate": _simulate, "sweep": _sweep, "plot": _plot, "reproduce": _cmd_reproduce,
+        return {"simulate": _simulate, "sweep": _sweep, "continue": _continue, "plot": _plot,
+                "reproduce": _cmd_reproduce,
                 "convergence": _cmd_convergence, "examples": _run_examples}[args.command](args)
     except BrokenPipeError:          # the reader went away (| head): stop quietly
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())

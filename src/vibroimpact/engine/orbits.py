@@ -143,6 +143,64 @@ def _impact_matrix(model: Model) -> np.ndarray:
     return m
 
 
+def shooting_residual(model: Model, u: np.ndarray, m: int, span: float, jacobian: bool = True):
+    """The shooting residual of ``m`` impacts per orbit of length ``span`` at the unknowns
+    ``u`` = (x_0, t_0, ..., x_{m-1}, t_{m-1}), and its exact Jacobian (None unless
+    ``jacobian``); m = 0: u is the phase-0 state x and the residual F(x) - x.  What
+    continuation corrects."""
+    if m == 0:
+        y, phi = _segment(model, u, 0.0, span)
+        return y - u, (phi - np.eye(u.size)) if jacobian else None
+    return _residual(model, u, m, span, jacobian)
+
+
+def shooting_unknowns(model: Model, scene: Scene, orbit: PeriodicOrbit) -> np.ndarray:
+    """The shooting unknowns (x_k, t_k) of a converged orbit (see ``shooting_residual``)."""
+    act = model.active
+    x0 = np.concatenate([orbit.eta[act], orbit.deta[act]])
+    if orbit.impact_times.size == 0:
+        return x0
+    span = orbit.period * 2.0 * math.pi / scene.forcing.omega
+    rows = np.zeros((orbit.impact_times.size, rec.N_IMPACT_FIELDS))
+    rows[:, IMPACT_TIME] = orbit.impact_times
+    tan = tangent(model, scene, x0[:act.size], x0[act.size:], 0.0, span, rows)
+    if tan.status != "ok":
+        raise ValueError(f"orbit: its impact sequence cannot be re-propagated ({tan.reason})")
+    return np.concatenate([np.append(b[1:], b[0]) for b in tan.bases[1:]])
+
+
+def orbit_from_unknowns(model: Model, scene: Scene, period: int, u: np.ndarray, m: int,
+                        iterations: int = 0, residual: float = 0.0) -> PeriodicOrbit:
+    """The ``PeriodicOrbit`` (phase-0 state, impacts, multipliers, clearance) of converged
+    shooting unknowns ``u`` with ``m`` impacts per orbit."""
+    span = period * 2.0 * math.pi / scene.forcing.omega
+    if m == 0:
+        return _orbit(model, scene, period, u, np.zeros(0), iterations, residual)
+    return _orbit_from_impacts(model, scene, period, u, m, span, iterations, residual)
+
+
+def impact_velocities(model: Model, u: np.ndarray, m: int, span: float) -> np.ndarray:
+    """v- at x_i of each impact of the shooting unknowns ``u`` (empty when m = 0)."""
+    n2 = 2 * model.omega.shape[0]
+    out = np.empty(m)
+    for k in range(m):
+        t_next = u[((k + 1) % m) * (n2 + 1) + n2] + (span if k == m - 1 else 0.0)
+        y, _ = _segment(model, u[k * (n2 + 1):k * (n2 + 1) + n2], u[k * (n2 + 1) + n2], t_next)
+        out[k] = model.phi_impact @ y[n2 // 2:]
+    return out
+
+
+def flight_clearance(model: Model, u: np.ndarray, m: int, span: float) -> float:
+    """The smallest clearance -g at an interior maximum of the gap in the flights of the
+    shooting unknowns ``u`` (inf without one; negative: a flight passes through the stop)."""
+    n2 = 2 * model.omega.shape[0]
+    if m == 0:
+        return _min_clearance(model, np.append(0.0, u)[None, :], span)
+    bases = np.array([np.append(u[k * (n2 + 1) + n2], u[k * (n2 + 1):k * (n2 + 1) + n2])
+                      for k in range(m)])
+    return _min_clearance(model, bases, bases[0, 0] + span)
+
+
 def _residual(model: Model, u: np.ndarray, m: int, span: float, jacobian: bool):
     """The shooting residual (and its Jacobian): per segment (g(y_k), M y_k - x_{k+1})."""
     n2 = 2 * model.omega.shape[0]

@@ -16,6 +16,9 @@ left out) and saved with its caption beside it: ``<stem>.txt`` and the image's m
 - ``timing`` without a settings ladder: the paper's Fig. 13 (see :func:`.timing.fig13`).
 - ``timing`` with a ladder: a work-precision diagram (see :func:`.timing.work_precision`).
 - ``convergence``: :func:`plot_convergence`.
+- ``continuation``: a branch (stable solid, unstable dashed, special points marked) and its
+  multipliers, over bifurcation sweeps and other branches passed as ``over``
+  (:func:`.continuation.continuation_figure`).
 - a simulation (no ``kind``, an ``impact`` dimension): :func:`.simulation.simulation_figure`.
 """
 
@@ -27,6 +30,7 @@ import os
 from ..analysis import current_names
 from ..io import read_netcdf
 from .bifurcation import bifurcation_1d, bifurcation_2d
+from .continuation import continuation_figure
 from .convergence import convergence_figure, plot_convergence
 from .figure import DPI, caption_path, check_dpi, pyplot, save_figure
 from .simulation import is_simulation, simulation_figure
@@ -36,17 +40,23 @@ __all__ = ["plot_dataset", "plot_file", "figure_of", "plot_convergence", "pyplot
            "caption_path", "DPI"]
 
 
-def figure_of(ds):
-    """(matplotlib Figure, caption) of a sweep, convergence or simulation dataset."""
+def figure_of(ds, over=()):
+    """(matplotlib Figure, caption) of a sweep, convergence, continuation or simulation
+    dataset; ``over``: datasets to draw beneath a continuation branch."""
     ds = current_names(ds)
     kind = ds.attrs.get("kind")
     if kind is None and is_simulation(ds):
         kind = "simulation"
-    if kind not in ("timing", "bifurcation", "convergence", "simulation"):
+    if over and kind != "continuation":
+        raise ValueError(f"--over: only with a continuation dataset (this one is kind = "
+                         f"{kind!r})")
+    if kind not in ("timing", "bifurcation", "convergence", "simulation", "continuation"):
         found = f"kind = {kind!r}" if kind is not None else "no 'kind' attribute and no impact dimension"
         raise ValueError(f"{found}: not a vibroimpact sweep dataset (expected a sweep, convergence "
                          "or simulation file written by vibroimpact)")
     plt = pyplot()
+    if kind == "continuation":
+        return continuation_figure(ds, plt, [current_names(o) for o in over])
     if kind == "convergence":
         return convergence_figure(ds, plt)
     if kind == "simulation":
@@ -57,11 +67,12 @@ def figure_of(ds):
     return (bifurcation_2d if ds.attrs.get("parameter2") else bifurcation_1d)(ds, plt)
 
 
-def plot_dataset(ds, path: str | os.PathLike[str], dpi: int = DPI) -> str:
+def plot_dataset(ds, path: str | os.PathLike[str], dpi: int = DPI, over=()) -> str:
     """Draw the figure of a dataset into ``path`` (format from its extension) and its caption
-    into ``<stem>.txt``; returns ``path``."""
+    into ``<stem>.txt``; returns ``path``.  ``over``: for a continuation branch, bifurcation
+    sweeps of the same parameter and other branches to draw with it."""
     check_dpi(dpi)
-    fig, caption = figure_of(ds)
+    fig, caption = figure_of(ds, over or ())
     return save_figure(fig, path, dpi, caption)
 
 
