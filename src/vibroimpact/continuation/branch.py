@@ -133,8 +133,9 @@ class ShootingSystem:
         """The impact times keep their order within one orbit (the sequence is unchanged)."""
         if self.m == 0:
             return True
-        size = z.size // self.m
-        times = z[size - 1:-1:size]
+        u = z[:-1]
+        size = u.size // self.m
+        times = u[size - 1::size]
         return bool(np.all(np.diff(times) > 0.0) and times[-1] < times[0] + self.span(z[-1]))
 
     def tests(self, z: np.ndarray):
