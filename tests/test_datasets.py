@@ -71,7 +71,12 @@ def files(tmp_path_factory):
                      "--jobs", "1", "--quiet"]) == 0
     assert main(["convergence", str(base), "--modes", "1..3", "-o", str(tmp / "convergence.nc"),
                  "--quiet"]) == 0
-    for name in [*scenes, *SWEEPS, "convergence"]:
+    (tmp / "continuation.toml").write_text(
+        'scene = "forced.toml"\n[continuation]\nparameter = "forcing.omega"\nstart = 15.79\n'
+        'stop = 16.2\nperiod = 1\nmax_points = 12\n')
+    assert main(["continue", str(tmp / "continuation.toml"), "-o", str(tmp / "continuation.nc"),
+                 "--quiet"]) == 0
+    for name in [*scenes, *SWEEPS, "convergence", "continuation"]:
         out[name] = (tmp / f"{name}.nc", read_netcdf(tmp / f"{name}.nc"))
     return out
 

@@ -140,14 +140,21 @@ def _point_variables(points, rows, strobe, values) -> dict:
     }
 
 
+def _label(dims, values, long_name):
+    """A string variable that stays a string when empty (an empty object array would be
+    written as float)."""
+    var = cf_label(dims, values, long_name)
+    return var.astype(str) if len(values) == 0 else var
+
+
 def _special_variables(branch, rows, strobe, s_values, points) -> dict:
     sdims = ("special",)
     mu = rows["mu"]
     index = [next(i for i, p in enumerate(points) if p is s.point) for s in branch.specials]
     return {
-        "special_kind": cf_label(sdims, [s.kind for s in branch.specials],
+        "special_kind": _label(sdims, [s.kind for s in branch.specials],
                                  f"kind of the special point ({', '.join(KINDS)})"),
-        "special_detail": cf_label(sdims, [s.detail for s in branch.specials],
+        "special_detail": _label(sdims, [s.detail for s in branch.specials],
                                    "what happens at the special point"),
         "special_point": _var(sdims, np.array(index, dtype=np.int32),
                               "index of the special point on the point dimension"),
