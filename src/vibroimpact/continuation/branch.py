@@ -34,7 +34,7 @@ from .spec import ContinuationSpec
 FD_STEP = 1e-6
 """Relative step of the central difference of the residual in the parameter."""
 MAX_CORRECTOR = 8
-EASY = 3
+EASY = 4
 """A corrector converging in at most EASY iterations grows the next step."""
 GROW, SHRINK = 1.5, 0.5
 MAX_STEP = 100.0
@@ -163,11 +163,13 @@ def tangent(jac: np.ndarray, previous: np.ndarray) -> np.ndarray:
 
 
 def correct(system: ShootingSystem, predicted: np.ndarray, normal: np.ndarray):
-    """Newton on G(z) = 0, normal . (z - predicted) = 0; (z, iterations, jac) or None."""
+    """Newton on G(z) = 0, normal . (z - predicted) = 0; (z, iterations, jac) or None
+    (jac: [G_u | G_lambda] at the last iterate, |dz| <= 1e-9 (1 + |z|) from z)."""
     z = predicted.copy()
     for it in range(1, MAX_CORRECTOR + 1):
         try:
-            r, jac = system.residual(z)
+            with np.errstate(invalid="ignore", over="ignore"):   # a wild iterate: None below
+                r, jac = system.residual(z)
         except ValueError:           # the parameter left the scene's allowed range
             return None
         if not np.all(np.isfinite(r)) or not np.all(np.isfinite(jac)):
@@ -183,9 +185,6 @@ def correct(system: ShootingSystem, predicted: np.ndarray, normal: np.ndarray):
         if (float(np.max(np.abs(r))) <= orbits.NEWTON_TOL * scale
                 and float(np.max(np.abs(dz))) <= 1e-9 * scale):
             return (z, it, jac) if system.ordered(z) else None
-    r, jac = system.residual(z)
-    if float(np.max(np.abs(r))) <= orbits.NEWTON_TOL * (1.0 + float(np.max(np.abs(z)))):
-        return (z, MAX_CORRECTOR, jac) if system.ordered(z) else None
     return None
 
 
@@ -244,36 +243,37 @@ def events_between(a: Point, b: Point, lo: float, hi: float):
 def locate(system: ShootingSystem, a: Point, b: Point, test):
     """The point between a and b (consecutive branch points) where ``test`` changes sign,
     by bracketing along the branch: the points at arclength sigma in [0, sigma_b] are
-    corrected from a.z + sigma a.t on the plane normal to a.t, and the bracket is shrunk by
-    bisection safeguarding false position (Illinois) until it is below LOCATE_TOL.  Returns
-    (point, test value) or (None, nan)."""
+    corrected from a.z + sigma a.t on the plane normal to a.t, and the bracket shrinks by
+    false position with the Illinois modification (bisection where it would leave the
+    bracket) until it, or the last move, is below LOCATE_TOL.  Returns (point, test value)
+    or (None, nan)."""
     lo, hi = 0.0, float(a.t @ (b.z - a.z))
     f_lo, f_hi = test(a), test(b)
-    best, f_best, side = None, math.nan, 0
+    tol = LOCATE_TOL * (1.0 + float(np.max(np.abs(a.z))))
+    best, f_best, kept, previous = None, math.nan, 0, math.nan
     for _ in range(MAX_BISECTIONS):
-        if hi - lo <= LOCATE_TOL * (1.0 + float(np.max(np.abs(a.z)))):
-            break
-        mid = (lo * f_hi - hi * f_lo) / (f_hi - f_lo) if f_hi != f_lo else 0.5 * (lo + hi)
-        if not lo < mid < hi or side == 2:
-            mid, side = 0.5 * (lo + hi), 0          # bisect when false position stalls
+        mid = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
+        if not lo < mid < hi:
+            mid = 0.5 * (lo + hi)
         out = correct(system, a.z + mid * a.t, a.t)
         if out is None:
             break
         z, its, jac = out
         best = make_point(system, z, jac, a.t, its, a.arclength + mid)
         f_best = test(best)
-        if not math.isfinite(f_best):
+        if not math.isfinite(f_best) or f_best == 0.0 or abs(mid - previous) <= tol:
             break
-        if f_best == 0.0:
-            break
+        previous = mid
         if np.sign(f_best) == np.sign(f_lo):
             lo, f_lo = mid, f_best
-            f_hi *= 0.5 if side == -1 else 1.0     # Illinois: halve the kept end's value
-            side = -1 if side != -1 else 2
+            f_hi *= 0.5 if kept == 1 else 1.0     # the same end kept twice: halve its value
+            kept = 1
         else:
             hi, f_hi = mid, f_best
-            f_lo *= 0.5 if side == 1 else 1.0
-            side = 1 if side != 1 else 2
+            f_lo *= 0.5 if kept == -1 else 1.0
+            kept = -1
+        if hi - lo <= tol:
+            break
     return best, f_best
 
 

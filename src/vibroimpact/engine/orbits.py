@@ -27,8 +27,8 @@ from ..kernels import tangent as tg
 from ..scene import Scene
 from .model import Model, prepare, prepare_cached
 from .runners import run
-from .stability import (IMPACT_TIME, STABLE_MARGIN, TOLERANCES, _min_clearance, multipliers,
-                        tangent, tangent_constants, unavailable)
+from .stability import (IMPACT_TIME, STABLE_MARGIN, TOLERANCES, _flight_gap, _min_clearance,
+                        multipliers, tangent, tangent_constants, unavailable)
 
 NEWTON_TOL = 1e-11
 """Newton stops when the residual's max norm is below NEWTON_TOL x (1 + the state's size)."""
@@ -190,15 +190,41 @@ def impact_velocities(model: Model, u: np.ndarray, m: int, span: float) -> np.nd
     return out
 
 
+CLEARANCE_SAMPLES = 64
+CLEARANCE_ROUNDS = 6
+"""``flight_clearance`` samples each flight at CLEARANCE_SAMPLES times and refines each
+interior maximum CLEARANCE_ROUNDS times on a grid of as many points over the bracket
+around it (the bracket shrinks ~30x a round; the maximum's value is quadratic in it)."""
+
+
 def flight_clearance(model: Model, u: np.ndarray, m: int, span: float) -> float:
     """The smallest clearance -g at an interior maximum of the gap in the flights of the
-    shooting unknowns ``u`` (inf without one; negative: a flight passes through the stop)."""
+    shooting unknowns ``u`` (inf without one; negative: a flight passes through the stop).
+    The same quantity as ``PeriodicOrbit.min_clearance``, refined on grids (one compiled call
+    each) rather than by golden section: continuation evaluates it at every point."""
     n2 = 2 * model.omega.shape[0]
     if m == 0:
-        return _min_clearance(model, np.append(0.0, u)[None, :], span)
-    bases = np.array([np.append(u[k * (n2 + 1) + n2], u[k * (n2 + 1):k * (n2 + 1) + n2])
-                      for k in range(m)])
-    return _min_clearance(model, bases, bases[0, 0] + span)
+        bases, t_end = np.append(0.0, u)[None, :], span
+    else:
+        bases = np.array([np.append(u[k * (n2 + 1) + n2], u[k * (n2 + 1):k * (n2 + 1) + n2])
+                          for k in range(m)])
+        t_end = bases[0, 0] + span
+    flight, law, _ = tangent_constants(model)
+    ends = np.append(bases[1:, 0], t_end)
+    best = -math.inf
+    for base, t_b in zip(bases, ends):
+        ts = np.linspace(base[0], t_b, CLEARANCE_SAMPLES)
+        g = _flight_gap(flight, law.phi, base, ts, n2 // 2)
+        for i in np.flatnonzero((g[1:-1] >= g[:-2]) & (g[1:-1] >= g[2:])) + 1:
+            lo, hi, top = ts[i - 1], ts[i + 1], g[i]
+            for _ in range(CLEARANCE_ROUNDS):
+                grid = np.linspace(lo, hi, CLEARANCE_SAMPLES)
+                values = _flight_gap(flight, law.phi, base, grid, n2 // 2)
+                j = int(np.argmax(values))
+                top = max(top, float(values[j]))
+                lo, hi = grid[max(j - 1, 0)], grid[min(j + 1, grid.size - 1)]
+            best = max(best, top)
+    return -best if best > -math.inf else math.inf
 
 
 def _residual(model: Model, u: np.ndarray, m: int, span: float, jacobian: bool):
