@@ -17,7 +17,7 @@ from vibroimpact.cli import main
 from vibroimpact.continuation import continuation_from_dict, load_continuation, run_continuation
 from vibroimpact.examples import path as example_path
 from vibroimpact.io import read_netcdf
-from vibroimpact.scene import scene_from_dict
+from vibroimpact.scene import scene_from_dict, with_value
 from vibroimpact.sweep import run_sweep, sweep_from_dict
 
 from naive_orbits import ImpactOscillator
@@ -160,25 +160,32 @@ def test_special_points_are_where_the_sweeps_jump(default_scene):
 
 
 def test_stable_part_is_what_the_upward_sweep_settles_on(default_scene):
-    """Where the upward sweep settles on a period-1 orbit with two impacts, the branch (before
-    its fold) is stable, and its displacement at phase zero matches the sweep's samples."""
+    """Where the upward sweep settles on a period-1 orbit with two impacts, the nearest point
+    of the branch (before its fold) is stable and lies on that orbit: shooting from its state
+    at the sweep's frequency lands on the sweep's last stroboscopic state (the engine's
+    brute-force simulation)."""
     sweep, impacting, _ = default_scene
     up = sweep.sel(direction="up")
+    base = load_continuation(example_path("continuation_omega")).base
     fold_at = int(impacting.special_point.values[impacting.special_kind.values == "fold"][0])
     first = impacting.isel(point=slice(0, fold_at + 1))
     xb = first.omega_ratio.values
     assert np.all(np.diff(xb) > 0)
     changes = impacting.special_omega_ratio.values
     checked = 0
-    for x, p, n, w in zip(sweep.omega_ratio.values, up.orbit_period.values,
-                          up.orbit_impacts.values, up.strobe_w.values[:, -1]):
-        if p != 1 or n != 2:
+    for i, x in enumerate(sweep.omega_ratio.values):
+        if up.orbit_period.values[i] != 1 or up.orbit_impacts.values[i] != 2:
             continue
         j = int(np.argmin(np.abs(xb - x)))
         if np.any((changes - x) * (changes - xb[j]) <= 0.0):
             continue                 # a special point between x and the nearest branch point
         assert first.stable.values[j] == 1, x
-        assert abs(np.interp(x, xb, first.strobe_w.values) - w) <= 2e-3 * max(1.0, abs(w)), x
+        orbit = vi.periodic_orbit(with_value(base, "forcing.omega", float(sweep.omega[i])),
+                                  guess=(first.eta.values[j], first.eta_dot.values[j]))
+        assert orbit.converged and orbit.stable and orbit.impact_times.size == 2, x
+        settled = np.concatenate([up.eta_last.values[i], up.eta_dot_last.values[i]])
+        found = np.concatenate([orbit.eta, orbit.deta])
+        assert np.max(np.abs(found - settled)) <= 1e-5 * np.max(np.abs(settled)), x
         checked += 1
     assert checked >= 20
 
