@@ -288,7 +288,9 @@ def test_branch_figure_over_a_sweep(default_scene, tmp_path):
     sweep, impacting, free = default_scene
     out = plot_dataset(impacting, tmp_path / "c.png", dpi=60, over=[sweep, free])
     caption = (tmp_path / "c.txt").read_text()
-    assert out.endswith("c.png") and "fold at 1.697" in caption and "grazing at 1.5651" in caption
+    assert out.endswith("c.png") and "fold at Ω/ω₁ = 1.697" in caption
+    assert "grazing at Ω/ω₁ = 1.5651" in caption
+    assert "followed down, it gets onto the stop between" in caption
     with pytest.raises(ValueError, match=r"^--over: only with a continuation dataset"):
         plot_dataset(sweep, tmp_path / "s.png", over=[impacting])
     with pytest.raises(ValueError, match=r"^--over: a bifurcation sweep of forcing\.omega"):

@@ -12,13 +12,13 @@ from .figure import BLACK, DIRECTIONS, GREEN, ORANGE, PURPLE, SKY, WIDTH, stop_l
 from .labels import STROBE_LABEL, axis_values, scene_title, scene_values
 
 BRANCH_COLOURS = (BLACK, GREEN, PURPLE)
-SPECIAL_STYLE = {            # kind: (marker, colour, short label)
-    "fold": ("s", ORANGE, "F"),
-    "period_doubling": ("D", PURPLE, "PD"),
-    "neimark_sacker": ("^", GREEN, "NS"),
-    "grazing": ("o", SKY, "G"),
+SPECIAL_STYLE = {            # kind: (marker, colour, short label, name)
+    "fold": ("s", ORANGE, "F", "fold"),
+    "period_doubling": ("D", PURPLE, "PD", "period doubling"),
+    "neimark_sacker": ("^", GREEN, "NS", "Neimark–Sacker"),
+    "grazing": ("o", SKY, "G", "grazing"),
 }
-"""How each kind of special point is marked, and its label beside the mark."""
+"""How each kind of special point is marked, its label beside the mark and its name."""
 SWEEP_STYLE = {"up": dict(DIRECTIONS["up"], alpha=0.5), "down": dict(DIRECTIONS["down"], alpha=0.5),
                None: dict(DIRECTIONS[None], alpha=0.5)}
 
@@ -74,8 +74,8 @@ def _draw_branch(ax, axm, ds, colour, first):
                  alpha=1.0 if k == 0 else 0.5, zorder=4)
     seen = set()
     for i, kind in enumerate(ds["special_kind"].values):
-        marker, c, short = SPECIAL_STYLE[str(kind)]
-        label = f"{short}: {str(kind).replace('_', ' ')}" if (first and kind not in seen) else None
+        marker, c, short, long = SPECIAL_STYLE[str(kind)]
+        label = f"{short}: {long}" if (first and kind not in seen) else None
         seen.add(kind)
         y = float(ds["special_strobe_w"].values[i])
         ax.plot([special[i]], [y], marker=marker, color=c, mec=BLACK, mew=0.6, ms=6, ls="",
@@ -118,26 +118,46 @@ def continuation_figure(ds, plt, over=()):
               markerscale=1.2, borderaxespad=0.2)
     values = scene_values(ds)
     fig.suptitle(scene_title(values, omit=(path,)))
-    return fig, _caption(ds, branches, sweeps, values, path)
+    return fig, _caption(ds, branches, sweeps, values, path, window)
 
 
-def _caption(ds, branches, sweeps, values, path):
+def _jumps(sweep, path, window) -> str:
+    """Where each direction of a sweep gets onto or off the stop (orbit_impacts between 0
+    and more), within the window: '; followed up, it leaves the stop between 1.692 and 1.696'."""
+    dim, _ = _swept_dim(sweep)
+    x, _, _ = axis_values(sweep, dim, path)
+    directions = list(sweep["direction"].values) if "direction" in sweep.dims else [None]
+    parts = []
+    for direction in directions:
+        sub = sweep if direction is None else sweep.sel(direction=direction)
+        free = sub["orbit_impacts"].values == 0
+        for i in np.flatnonzero(free[1:] != free[:-1]):
+            if window[0] <= x[i] and x[i + 1] <= window[1]:
+                going = free[i + 1] if direction != "down" else free[i]
+                parts.append(f"followed {direction or 'independently'}, it "
+                             f"{'leaves' if going else 'gets onto'} the stop between "
+                             f"{x[i]:.4g} and {x[i + 1]:.4g}")
+    return ("; " + "; ".join(parts)) if parts else ""
+
+
+def _caption(ds, branches, sweeps, values, path, window):
     q = parameter(path)
     against = q.long_name if q.long_name == path else f"the {q.long_name} {q.symbol}"
+    at = "at Ω/ω₁ = " if path == "forcing.omega" else "at "
     found = []
     for b in branches:
         x, special, _ = branch_x(b)
         for kind, s in zip(b["special_kind"].values, special):
-            found.append(f"{str(kind).replace('_', ' ')} at {s:.5g}")
+            found.append(f"{SPECIAL_STYLE[str(kind)][3]} {at}{s:.5g}")
     over = (" Behind them, the brute-force bifurcation diagram (every stroboscopic sample "
-            "w(x_i, t_n) after the transient, followed up and down in the parameter)."
-            if sweeps else "")
+            "w(x_i, t_n) after the transient, followed up and down in the parameter)"
+            + "".join(_jumps(sweep, path, window) for sweep in sweeps) + "." if sweeps else "")
     return (f"Periodic orbits of period {ds.attrs['period']} continued in {against} "
             f"({scene_title(values, omit=(path,), tex=False)}) by pseudo-arclength "
             f"continuation of their multi-segment shooting system (fixed impact sequence). "
             f"Top: the orbit's displacement at the stop at forcing phase zero, solid where it "
             f"is stable (every Floquet multiplier inside the unit circle), dashed where it is "
             f"not; marked: the located special points ({'; '.join(found) or 'none'}; F fold, "
-            f"PD period doubling, NS Neimark-Sacker, G grazing, where a branch ends).{over} "
+            f"PD period doubling, NS Neimark–Sacker, G grazing, where a branch ends).{over} "
             f"Bottom: the moduli of the multipliers over the simulated modes (the largest "
             f"drawn heavier) and the unit circle |μ| = 1. {DIMENSIONLESS_NOTE}.")
