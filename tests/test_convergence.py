@@ -218,3 +218,40 @@ def test_cli_scene_errors_one_line_no_output(tmp_path):
     assert main(["convergence", str(tmp_path / "missing.toml")]) == 2
     assert main(["convergence", str(FREE), "-o", str(tmp_path / "no" / "c.nc")]) == 2
     assert sorted(p.name for p in tmp_path.iterdir()) == ["modal.toml"]
+
+
+# --------------------------------------------------------------------------- multipliers
+
+
+def test_each_n_reports_the_multipliers_of_the_orbit_it_settles_on():
+    """Forced at 1.2 omega_1 with the stop and force at mid-span: N = 1 settles on the one-mode
+    impact oscillator's period-1 orbit, whose multipliers are the closed form's (1e-10,
+    tests/naive_orbits.py); N = 3 settles on a period-2 orbit (the impact sequence changes
+    with N), an attractor, so every |mu| < 1; an unforced scene says why it has none."""
+    from naive_orbits import ImpactOscillator
+
+    pi2 = math.pi**2
+    scene = scene_from_dict({"beam": {"modes": 1, "damping": 0.02},
+                             "obstacle": {"x": 0.5, "restitution": 0.8},
+                             "forcing": {"amplitude": 72.0, "x": 0.5, "omega": 1.2 * pi2},
+                             "solver": {"t_end": 100.0}})
+    ds = vi.run_convergence(scene, "1,3")
+    assert list(ds.orbit_period.values) == [1, 2]
+    assert list(ds.multiplier_status.values) == ["", ""]
+    osc = ImpactOscillator(pi2, 0.02, math.sqrt(2.0) * 72.0, 1.2 * pi2, 0.8, 1.0 / math.sqrt(2.0))
+    (tau, u), = osc.orbits()
+    expected = osc.multipliers(tau, u)
+    one = ds.sel(modes=1)
+    mu = one.multiplier_abs.values[:2] * np.exp(1j * one.multiplier_arg.values[:2])
+    order = lambda m: m[np.lexsort((m.imag, m.real))]  # noqa: E731
+    assert np.max(np.abs(order(mu) - order(expected))) <= 1e-10
+    assert np.all(np.isnan(one.multiplier_abs.values[2:]))          # one simulated mode
+    three = ds.sel(modes=3)
+    assert np.all(np.isfinite(three.multiplier_abs.values))
+    assert 0.0 < float(three.max_multiplier) < 1.0
+    assert float(one.change_max_multiplier) == pytest.approx(
+        abs(float(three.max_multiplier) - float(one.max_multiplier)), rel=1e-12)
+    assert "p  |mu|max" in convergence_table(ds)
+    free = vi.run_convergence(with_value(scene, "forcing.amplitude", 0.0), "1,3", t_end=0.5)
+    assert free.multiplier_status.values[0].startswith("not a periodic scene")
+    assert np.all(np.isnan(free.multiplier_abs.values))

@@ -338,7 +338,8 @@ def _cmd_reproduce(args):
 
 def _add_convergence_parser(sub):
     con = sub.add_parser("convergence", help="how many modes a scene needs: run it for each N "
-                         "(method exact) and compare each N with the next")
+                         "(method exact) and compare each N with the next; a forced scene's "
+                         "settled orbit also gets its period and Floquet multipliers per N")
     con.add_argument("scene", help="scene file (TOML) or a shipped example's name (vibroimpact examples)")
     con.add_argument("--modes", default="1..32",
                      help="numbers of modes: an inclusive range 1..32 (default) or a list 1,2,4,8")

@@ -10,7 +10,15 @@ every later comparison agrees within a tolerance.  For each N it records
 - the stroboscopic state: w and w_t at x_i at t = m 2 pi/Omega, m = 1 .. floor(t_end Omega/2 pi),
   in a forced scene; in an unforced one (or when t_end is shorter than one period) the state
   at t_end;
-- U(N) = sum_j phi_j(x_i)^2 (the impulse law's unit velocity; 2 per odd mode at x_i = 0.5).
+- U(N) = sum_j phi_j(x_i)^2 (the impulse law's unit velocity; 2 per odd mode at x_i = 0.5);
+- in a forced scene whose stroboscopic modal state repeats (period p <= MAX_ORBIT_PERIOD
+  forcing periods over the last samples, relative tolerance ORBIT_TOL): the Floquet
+  multipliers of that orbit, refined by shooting from the last sample (``periodic_orbit``;
+  impulse and collocation laws) -- ``orbit_period``, ``multiplier_abs``/``multiplier_arg``
+  (over the simulated modes, largest first, NaN-padded), ``max_multiplier``, and
+  ``multiplier_status`` saying why they are missing where they are.  Reported, not part of the
+  agreement criterion: with the impulse law the orbit (its impact sequence) may itself change
+  with N, and so its multipliers (``change_max_multiplier``).
 
 Changes from N to the next N of the list that simulates more modes (``compared_with``;
 N = 2k - 1 and 2k are the same model at x_i = x_f = 0.5, so both are compared with 2k + 1),
@@ -48,11 +56,13 @@ import xarray as xr
 
 from . import modal
 from .engine import simulate
+from .engine.orbits import periodic_orbit
 from .engine.dataset import file_attributes, scene_attributes
 from .io import DIMENSIONLESS, cf_flags, cf_label, write_netcdf
 from .io import cf_variable as var
 from .parallel import one_thread
 from .scene import MAX_MODES, Scene, with_value
+from .sweep.points import classify_orbit
 
 __all__ = ["parse_modes", "convergence_scenes", "run_convergence", "suggest_modes",
            "convergence_table", "write_convergence", "ENERGY_FLOOR"]
@@ -66,6 +76,10 @@ COMPARED = ("impact_time", "velocity_before", "energy_before", "energy_after", "
 """The impact variables compared between N, in the columns of each N's ``impacts`` array."""
 TIME, VELOCITY, ENERGY_BEFORE, ENERGY_AFTER, IMPULSE = range(len(COMPARED))
 AGREEMENT = {-1: "not_compared", 0: "disagrees", 1: "agrees"}
+MAX_ORBIT_PERIOD = 8
+ORBIT_TOL = 1e-6
+"""A forced run's orbit: the smallest p <= MAX_ORBIT_PERIOD after which the stroboscopic
+modal state repeats within ORBIT_TOL (relative, energy norm; sweep.points.classify_orbit)."""
 
 
 # --------------------------------------------------------------------------- arguments
@@ -173,7 +187,9 @@ def _one(scene: Scene) -> dict:
             ds = simulate(scene)
     except Exception as exc:  # one bad N never stops the study
         return dict(status="error", message=f"{type(exc).__name__}: {exc}", impacts=np.zeros((0, len(COMPARED))),
-                    strobe=np.zeros((0, 3)), unit_velocity=math.nan, simulated=0, t_reached=math.nan)
+                    strobe=np.zeros((0, 3)), unit_velocity=math.nan, simulated=0, t_reached=math.nan,
+                    orbit_period=0, multipliers=np.zeros(0, dtype=complex),
+                    multiplier_status="the run raised")
     a = ds.attrs
     imp = np.stack([ds[v].values for v in COMPARED], axis=1)
     if "t" in ds.dims:
@@ -185,9 +201,33 @@ def _one(scene: Scene) -> dict:
         w = float(phi @ ds["eta_final"].values) if ok else math.nan
         v = float(phi @ ds["eta_dot_final"].values) if ok else math.nan
         strobe = np.array([[float(a["t_reached"]), w, v]])
+    period, mu, why = _orbit_multipliers(scene, ds)
     return dict(status=str(a["status"]), message=str(a.get("status_message", "")) if a["status"] != "ok" else "",
                 impacts=imp, strobe=strobe, unit_velocity=float(a["unit_velocity"]),
-                simulated=int(np.sum(ds["mode_simulated"].values)), t_reached=float(a["t_reached"]))
+                simulated=int(np.sum(ds["mode_simulated"].values)), t_reached=float(a["t_reached"]),
+                orbit_period=period, multipliers=mu, multiplier_status=why)
+
+
+def _orbit_multipliers(scene: Scene, ds: xr.Dataset):
+    """(p, multipliers, "" or why there are none) of the orbit a forced run settled on."""
+    none = np.zeros(0, dtype=complex)
+    if "t" not in ds.dims or not _forced(scene):
+        return 0, none, "not a periodic scene (no forcing, or t_end shorter than a period)"
+    if ds.attrs["status"] != "ok":
+        return 0, none, "the run ended early"
+    states = np.concatenate([ds["eta"].values, ds["eta_dot"].values], axis=1)[1:]
+    period = classify_orbit(states[-4 * MAX_ORBIT_PERIOD:], modal.frequencies(scene.beam.modes),
+                            MAX_ORBIT_PERIOD, ORBIT_TOL)
+    if period == 0:
+        return 0, none, (f"no period <= {MAX_ORBIT_PERIOD} in the stroboscopic samples (not "
+                         f"settled within t_end, or not periodic)")
+    if scene.obstacle.law == "penalty":
+        return period, none, "penalty law: periodic orbits are shot for impulse and collocation"
+    n = scene.beam.modes
+    orbit = periodic_orbit(scene, period=period, guess=(states[-1, :n], states[-1, n:]))
+    if not orbit.converged:
+        return period, none, "shooting from the last sample did not converge"
+    return period, orbit.multipliers, ""
 
 
 def _run_all(scenes, jobs: int):
@@ -332,6 +372,13 @@ def _dataset(scene: Scene, modes, tol: float, results) -> xr.Dataset:
     forced = _forced(scene)
     mean_loss = loss.mean(axis=1) if k else np.full(nm, np.nan)
 
+    nmu = max([r["multipliers"].size for r in results] + [1])
+    mu = np.full((nm, nmu), np.nan + 0j)
+    for i, r in enumerate(results):
+        mu[i, : r["multipliers"].size] = r["multipliers"]
+    top = np.abs(mu[:, 0])
+    change_top = np.where(nxt >= 0, np.abs(top[np.maximum(nxt, 0)] - top), np.nan)
+
     mi = ("modes", "impact")
     data = {
         "impacts": var(("modes",), counts, "impacts in [0, t_end]"),
@@ -378,6 +425,21 @@ def _dataset(scene: Scene, modes, tol: float, results) -> xr.Dataset:
         "compared_with": var(("modes",), compared_with.astype(np.int64),
                              "the next N that simulates more modes (what the changes compare with)",
                              comment="-1: no larger model in the range"),
+        "orbit_period": var(("modes",), np.array([r["orbit_period"] for r in results],
+                                                 dtype=np.int64),
+                            "period of the orbit the run settled on, in forcing periods",
+                            comment=f"0: none <= {MAX_ORBIT_PERIOD} found (see multiplier_status)"),
+        "multiplier_abs": var(("modes", "multiplier"), np.abs(mu),
+                              "modulus of the orbit's Floquet multiplier (simulated modes)",
+                              comment="NaN: no orbit, or fewer simulated modes"),
+        "multiplier_arg": var(("modes", "multiplier"), np.angle(mu),
+                              "argument of the orbit's Floquet multiplier", "rad"),
+        "max_multiplier": var(("modes",), top, "largest modulus of the orbit's multipliers"),
+        "change_max_multiplier": var(("modes",), change_top,
+                                     "|change of max_multiplier| from this N to compared_with",
+                                     comment="reported, not part of the agreement criterion"),
+        "multiplier_status": cf_label(("modes",), [r["multiplier_status"] for r in results],
+                                      "why the multipliers are missing (\"\" where they are given)"),
         "agrees_with_next": cf_flags(("modes",), agree,
                                      "whether this N and compared_with agree within tol", AGREEMENT,
                                      comment="agrees: both ok, same impact count, every change "
@@ -389,6 +451,9 @@ def _dataset(scene: Scene, modes, tol: float, results) -> xr.Dataset:
                    "scene_path": "beam.modes"}),
         "impact": ("impact", np.arange(1, k + 1), {"long_name": "impact number (matched by order)",
                                                    "units": DIMENSIONLESS}),
+        "multiplier": ("multiplier", np.arange(nmu), {
+            "long_name": "rank of the Floquet multiplier by modulus (0: largest)",
+            "units": DIMENSIONLESS}),
         "strobe": ("strobe", np.arange(1, ns + 1),
                    {"long_name": ("stroboscopic sample m, t = m 2 pi / Omega" if forced
                                   else "final state"), "units": DIMENSIONLESS}),
@@ -433,7 +498,8 @@ def _modes_text(modes) -> str:
 def convergence_table(ds: xr.Dataset) -> str:
     """The printed table and a plain verdict line."""
     head = (f"{'N':>5} {'sim':>4} {'U':>7} {'impacts':>8} {'status':>8} {'vs N':>5} "
-            f"{'d t_impact':>10} {'d v':>9} {'d E_loss':>9} {'d strobe':>9} {'d count':>7}  agree")
+            f"{'d t_impact':>10} {'d v':>9} {'d E_loss':>9} {'d strobe':>9} {'d count':>7}  agree"
+            + ("  p  |mu|max" if "max_multiplier" in ds else ""))
     lines = [head]
     for i, n in enumerate(ds["modes"].values):
         j = int(ds["compared_with"].values[i])
@@ -446,8 +512,13 @@ def convergence_table(ds: xr.Dataset) -> str:
             f"{'-' if j < 0 else str(j):>5} "
             f"{_fmt(ds['change_impact_time'].values[i]):>10} {_fmt(ds['change_velocity'].values[i]):>9} "
             f"{_fmt(ds['change_energy_loss'].values[i]):>9} {_fmt(ds['change_strobe'].values[i]):>9} "
-            f"{'-' if dc < 0 else str(dc):>7}  {'-' if ag < 0 else ('yes' if ag else 'no')}")
+            f"{'-' if dc < 0 else str(dc):>7}  {'-' if ag < 0 else ('yes' if ag else 'no'):<5}"
+            + (_orbit_cells(ds, i) if "max_multiplier" in ds else ""))
     a = ds.attrs
+    if "max_multiplier" in ds and np.any(ds["orbit_period"].values > 0):
+        lines.append("p, |mu|max: the period (forcing periods) of the orbit each N settled on and "
+                     "the largest modulus of its Floquet multipliers (reported, not compared: "
+                     "with the impulse law the orbit may change with N)")
     lines.append(f"sim: modes simulated (unexcitable ones dropped); changes are from N to 'vs N', the "
                  f"next N that simulates more modes; {a['compared_impacts']} impacts compared (the "
                  f"fewest over all N); tol {a['tol']:g}")
@@ -460,6 +531,11 @@ def convergence_table(ds: xr.Dataset) -> str:
         lines.append(f"NOT converged within modes {a['modes_tested']} at tol {a['tol']:g} "
                      "(suggested_modes = -1): the largest models tested still disagree")
     return "\n".join(lines)
+
+
+def _orbit_cells(ds: xr.Dataset, i: int) -> str:
+    p = int(ds["orbit_period"].values[i])
+    return f"  {'-' if p == 0 else str(p):>1} {_fmt(ds['max_multiplier'].values[i], '.6f'):>8}"
 
 
 def write_convergence(ds: xr.Dataset, path) -> str:
