@@ -1030,3 +1030,72 @@ def test_sampled_history_must_fit_in_memory():
         scene_from_dict({"beam": {"modes": 1000}, "solver": {"t_end": 10.0},
                          "output": {"sample_dt": 1e-6}})
     scene_from_dict({"beam": {"modes": 10}, "solver": {"t_end": 10.0}, "output": {"sample_dt": 1e-6}})
+
+
+# --------------------------------------------------------------------------- continuation files
+
+from vibroimpact.continuation import CONTINUATION_KEYS, load_continuation  # noqa: E402
+
+CONTINUATION_EXAMPLE = {
+    "beam": {"modes": 2, "damping": 0.02}, "obstacle": {"restitution": 0.8},
+    "forcing": {"amplitude": 72.0, "omega": PI2},
+    "continuation": {"parameter": "forcing.omega", "start": 15.8, "stop": 16.2, "period": 1}}
+CONTINUATION_PLAUSIBLE = {
+    "parameter": SWEEP_PLAUSIBLE["parameter"],
+    "start": SWEEP_PLAUSIBLE["start"], "stop": SWEEP_PLAUSIBLE["stop"],
+    "period": st.one_of(st.integers(-1, 3), st.sampled_from(NASTY_INTS + [1.0, 2.5])),
+    "step": st.one_of(unit(-1, 1), st.sampled_from(NASTY_FLOATS)),
+    "max_points": st.one_of(st.integers(-1, 5), st.sampled_from(NASTY_INTS)),
+    "state": st.one_of(st.lists(st.one_of(unit(-2, 2), st.sampled_from(NASTY_FLOATS)), max_size=5),
+                       st.lists(st.lists(unit(-2, 2), max_size=3), max_size=3), bad_st),
+}
+assert set(CONTINUATION_PLAUSIBLE) == set(CONTINUATION_KEYS)
+CONTINUATION_FIELDS = tuple(["continuation"] + [f"continuation.{k}" for k in CONTINUATION_KEYS])
+
+
+@st.composite
+def continuation_op(draw):
+    kind = draw(st.sampled_from(["cont"] * 6 + ["del", "top", "scene", "scene"]))
+    if kind == "cont":
+        key = draw(st.sampled_from(CONTINUATION_KEYS + ("paramter", "a\nb", "")))
+        value = draw(st.one_of(CONTINUATION_PLAUSIBLE[key], bad_st)
+                     if key in CONTINUATION_PLAUSIBLE else bad_st)
+        return ("cont", key, value)
+    if kind == "del":
+        return ("del", draw(st.sampled_from(CONTINUATION_KEYS + ("*",))), None)
+    if kind == "top":
+        key = draw(st.sampled_from(["scene", "continuation", "sweep", "extra", "a\nb"]))
+        return ("top", key, draw(st.one_of(st.sampled_from(SCENE_REFS), bad_st)))
+    return ("scene", None, draw(scene_op()))
+
+
+@fuzz_settings(300, 8000)
+@given(ops=st.lists(continuation_op(), max_size=3))
+def test_fuzz_continuation_files(ops):
+    """Every bad continuation file is one ValueError line naming its file and the field."""
+    data = copy.deepcopy(CONTINUATION_EXAMPLE)
+    names = []
+    for kind, key, value in ops:
+        if kind in ("cont", "del") and not isinstance(data.get("continuation"), dict):
+            data["continuation"] = {}
+        if kind == "cont":
+            data["continuation"][key] = value
+            names += [f"continuation.{key}", f"continuation.{key!r}"]
+        elif kind == "del":
+            if key == "*":
+                data.pop("continuation")
+            else:
+                data["continuation"].pop(key, None)
+        elif kind == "top":
+            data[key] = value
+            names += [key, repr(key)]
+        else:
+            data, more = apply_ops(data, [value])
+            names += more
+    with tempfile.TemporaryDirectory() as d:
+        sweep_dir(d)
+        path = write(os.path.join(d, "cont.toml"), toml_text(data))
+        spec = load(load_continuation, path, names + list(CONTINUATION_FIELDS))
+        if spec is not None:
+            event("valid")
+            assert spec.start != spec.stop and spec.period >= 1 and spec.max_points >= 2
