@@ -296,3 +296,16 @@ def test_branch_figure_over_a_sweep(default_scene, tmp_path):
     with pytest.raises(ValueError, match=r"^--over: a bifurcation sweep of forcing\.omega"):
         bad = sweep.assign_attrs(parameter="forcing.amplitude")
         plot_dataset(impacting, tmp_path / "d.png", over=[bad])
+
+
+def test_a_branch_point_is_reported_not_guessed():
+    """The period-2 orbit at 0.6 omega_1 (default scene) is followed up to where it meets its
+    own time-shifted copy and the period-1 orbit it doubled from: a branch point of the
+    period-2 shooting system.  No point of the branch zeroes the fold test there, so the
+    branch ends saying so, with no special point made up."""
+    base = load_continuation(example_path("continuation_omega")).base
+    ds = vi.continuation(with_value(base, "forcing.omega", 0.6 * PI2), "forcing.omega",
+                         0.6 * PI2, 0.7 * PI2, period=2)
+    assert ds.attrs["end_reason"].startswith("not located: a fold test function changes sign")
+    assert ds.sizes["special"] == 0 and set(ds.bifurcation.values) == {""}
+    assert ds.stable.values.all() and float(ds.omega_ratio.max()) < 0.601

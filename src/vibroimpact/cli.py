@@ -282,7 +282,7 @@ def _continue(args):
     ds = run_continuation(spec)
     elapsed = time.perf_counter() - start
     write_branch(ds, args.output)
-    failed = ds.attrs["end_reason"].startswith("step too small")
+    failed = ds.attrs["end_reason"].startswith(("step too small", "not located"))
     if not args.quiet:
         print(_branch_summary(ds, elapsed))
         print(f"wrote {args.output}")

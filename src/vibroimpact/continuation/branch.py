@@ -46,6 +46,11 @@ branches: it is retried shorter)."""
 LOCATE_TOL = 1e-13
 """Bisection stops when the arclength bracket is below LOCATE_TOL x (1 + |z|)."""
 MAX_BISECTIONS = 100
+LOCATED = 1e-6
+"""A special point is located when its test function is below LOCATED x its larger value
+at the two bracketing points."""
+LOCATE_ITERATIONS = 30
+"""Corrector iterations allowed while locating (near a branch point Newton is slow)."""
 REAL = 1e-9
 """A multiplier is real when |Im mu| <= REAL x |mu|."""
 GRAZING_DETAIL = {
@@ -58,6 +63,8 @@ DETAILS = {
     "neimark_sacker": "a complex pair of multipliers crosses the unit circle",
     **{name: f"{name} grazing: {text}" for name, text in GRAZING_DETAIL.items()},
 }
+MODE_SHAPING = ("obstacle.x", "forcing.x")
+"""Parameters that change which modes the engine can drop: their branches keep every mode."""
 KINDS = ("fold", "period_doubling", "neimark_sacker", "grazing")
 
 
@@ -162,11 +169,12 @@ def tangent(jac: np.ndarray, previous: np.ndarray) -> np.ndarray:
     return t if t @ previous >= 0.0 else -t
 
 
-def correct(system: ShootingSystem, predicted: np.ndarray, normal: np.ndarray):
+def correct(system: ShootingSystem, predicted: np.ndarray, normal: np.ndarray,
+            max_iterations: int = MAX_CORRECTOR):
     """Newton on G(z) = 0, normal . (z - predicted) = 0; (z, iterations, jac) or None
     (jac: [G_u | G_lambda] at the last iterate, |dz| <= 1e-9 (1 + |z|) from z)."""
     z = predicted.copy()
-    for it in range(1, MAX_CORRECTOR + 1):
+    for it in range(1, max_iterations + 1):
         try:
             with np.errstate(invalid="ignore", over="ignore"):   # a wild iterate: None below
                 r, jac = system.residual(z)
@@ -249,15 +257,19 @@ def locate(system: ShootingSystem, a: Point, b: Point, test):
     or (None, nan)."""
     lo, hi = 0.0, float(a.t @ (b.z - a.z))
     f_lo, f_hi = test(a), test(b)
+    scale = max(abs(f_lo), abs(f_hi))
     tol = LOCATE_TOL * (1.0 + float(np.max(np.abs(a.z))))
     best, f_best, kept, previous = None, math.nan, 0, math.nan
     for _ in range(MAX_BISECTIONS):
         mid = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
         if not lo < mid < hi:
             mid = 0.5 * (lo + hi)
-        out = correct(system, a.z + mid * a.t, a.t)
+        out = correct(system, a.z + mid * a.t, a.t, LOCATE_ITERATIONS)
         if out is None:
-            break
+            mid = 0.5 * (lo + hi)          # e.g. beside a branch point: try the middle
+            out = correct(system, a.z + mid * a.t, a.t, LOCATE_ITERATIONS)
+            if out is None:
+                break
         z, its, jac = out
         best = make_point(system, z, jac, a.t, its, a.arclength + mid)
         f_best = test(best)
@@ -274,12 +286,14 @@ def locate(system: ShootingSystem, a: Point, b: Point, test):
             kept = -1
         if hi - lo <= tol:
             break
+    if best is None or not abs(f_best) <= LOCATED * scale:
+        return None, f_best                 # e.g. the corrector slid onto a crossing branch
     return best, f_best
 
 
-def starting_point(spec: ContinuationSpec, system_for) -> tuple[ShootingSystem, Point]:
-    """The orbit at ``start`` (shooting from ``spec.state`` or a brute-force run) and the
-    tangent pointing towards ``stop``."""
+def starting_point(spec: ContinuationSpec) -> tuple[ShootingSystem, Point]:
+    """The shooting system of the orbit at ``start`` (shot from ``spec.state`` or a
+    brute-force run) and its first point, the tangent pointing towards ``stop``."""
     scene = spec.scene_at(spec.start)
     orbit = orbits.periodic_orbit(scene, period=spec.period, guess=spec.state)
     if not orbit.converged:
@@ -288,7 +302,9 @@ def starting_point(spec: ContinuationSpec, system_for) -> tuple[ShootingSystem, 
                          f"{'the given state' if spec.state is not None else 'a brute-force run'}"
                          f" at {spec.parameter} = {spec.start:g} (Newton residual "
                          f"{orbit.residual:.3g}); give a state on the orbit")
-    system = system_for(orbit)
+    reduce = (spec.parameter not in MODE_SHAPING
+              and np.array_equal(orbit.modes, prepare(scene).active))
+    system = ShootingSystem(spec, orbit.impact_times.size, reduce)
     model = system.model(spec.start)[1]
     z = np.append(orbits.shooting_unknowns(model, scene, orbit), spec.start)
     direction = np.zeros(z.size)
@@ -308,12 +324,7 @@ def starting_point(spec: ContinuationSpec, system_for) -> tuple[ShootingSystem, 
 
 def follow(spec: ContinuationSpec) -> Branch:
     """Continue the spec's orbit from ``start`` towards ``stop`` (see the module docstring)."""
-    def system_for(orbit):
-        reduce = (spec.parameter not in ("obstacle.x", "forcing.x")
-                  and orbit.modes.size == prepare(spec.scene_at(spec.start)).active.size)
-        return ShootingSystem(spec, orbit.impact_times.size, reduce)
-
-    system, point = starting_point(spec, system_for)
+    system, point = starting_point(spec)
     lo, hi = sorted((spec.start, spec.stop))
     branch = Branch(points=[point], impacts=system.m,
                     modes=system.model(spec.start)[1].active.copy())
@@ -333,7 +344,7 @@ def follow(spec: ContinuationSpec) -> Branch:
                                      f"{spec.parameter} = {point.value:.10g}")
                 return branch
             continue
-        if _handle_events(system, branch, point, new, ds, lo, hi):
+        if _handle_events(system, branch, point, new, lo, hi):
             return branch
         branch.points.append(new)
         point = new
@@ -343,10 +354,11 @@ def follow(spec: ContinuationSpec) -> Branch:
     return branch
 
 
-def _handle_events(system, branch: Branch, a: Point, b: Point, ds: float, lo, hi) -> bool:
-    """Locate the events between a and b in arclength order and record them; True when one
-    of them ends the branch (grazing, or leaving [lo, hi])."""
-    located = []
+def _handle_events(system, branch: Branch, a: Point, b: Point, lo, hi) -> bool:
+    """Locate the events between a and b and record them in arclength order; True when one
+    of them ends the branch (grazing, leaving [lo, hi], or an event that cannot be located
+    with no located end before it)."""
+    located, lost = [], []
     for name in events_between(a, b, lo, hi):
         if name == "bound":
             bound = hi if b.value > hi else lo
@@ -354,22 +366,35 @@ def _handle_events(system, branch: Branch, a: Point, b: Point, ds: float, lo, hi
         else:
             test = TESTS[name]
         p, value = locate(system, a, b, test)
-        if p is not None:
+        if p is None:
+            lost.append(name)
+        else:
             located.append((p.arclength, name, p, value))
+    if lost and not any(e[1] in ("bound", *GRAZING_DETAIL) for e in located):
+        branch.end_reason = _lost(system.spec, lost[0], a, b)
+        return True
     for _, name, p, value in sorted(located, key=lambda e: e[0]):
+        branch.points.append(p)
         if name == "bound":
             spec = system.spec
-            side = "stop" if math.isclose(p.value, spec.stop, rel_tol=1e-9, abs_tol=1e-12) else "start"
-            branch.points.append(p)
-            branch.end_reason = (f"reached continuation.stop = {spec.stop:g}" if side == "stop"
+            at_stop = math.isclose(p.value, spec.stop, rel_tol=1e-9, abs_tol=1e-12)
+            branch.end_reason = (f"reached continuation.stop = {spec.stop:g}" if at_stop
                                  else f"came back to continuation.start = {spec.start:g}")
             return True
         kind = "grazing" if name in GRAZING_DETAIL else name
         p.label = kind
-        branch.points.append(p)
-        detail = DETAILS[name]
-        branch.specials.append(Special(kind, detail, p, value))
+        branch.specials.append(Special(kind, DETAILS[name], p, value))
         if kind == "grazing":
-            branch.end_reason = f"grazing at {system.spec.parameter} = {p.value:.10g}: {detail}"
+            branch.end_reason = (f"grazing at {system.spec.parameter} = {p.value:.10g}: "
+                                 f"{DETAILS[name]}")
             return True
     return False
+
+
+def _lost(spec: ContinuationSpec, name: str, a: Point, b: Point) -> str:
+    """Why the branch ends at an event no point of it can locate."""
+    other = spec.period // 2 if spec.period % 2 == 0 else spec.period
+    return (f"not located: a {name.replace('_', ' ')} test function changes sign between "
+            f"{spec.parameter} = {a.value:.10g} and {b.value:.10g} but no point of this branch "
+            f"zeroes it (a branch point: another branch, e.g. the period-{other} orbit doubled "
+            f"from, crosses here; branch switching is not implemented)")
