@@ -27,8 +27,8 @@ from ..kernels import tangent as tg
 from ..scene import Scene
 from .model import Model, prepare, prepare_cached
 from .runners import run
-from .stability import (IMPACT_TIME, STABLE_MARGIN, TOLERANCES, _min_clearance, multipliers,
-                        tangent, tangent_constants, unavailable)
+from .stability import (IMPACT_TIME, STABLE_MARGIN, TOLERANCES, _flight_gap, _min_clearance,
+                        multipliers, tangent, tangent_constants, unavailable)
 
 NEWTON_TOL = 1e-11
 """Newton stops when the residual's max norm is below NEWTON_TOL x (1 + the state's size)."""
@@ -141,6 +141,90 @@ def _impact_matrix(model: Model) -> np.ndarray:
     m = np.eye(2 * n)
     m[n:, n:] = g
     return m
+
+
+def shooting_residual(model: Model, u: np.ndarray, m: int, span: float, jacobian: bool = True):
+    """The shooting residual of ``m`` impacts per orbit of length ``span`` at the unknowns
+    ``u`` = (x_0, t_0, ..., x_{m-1}, t_{m-1}), and its exact Jacobian (None unless
+    ``jacobian``); m = 0: u is the phase-0 state x and the residual F(x) - x.  What
+    continuation corrects."""
+    if m == 0:
+        y, phi = _segment(model, u, 0.0, span)
+        return y - u, (phi - np.eye(u.size)) if jacobian else None
+    return _residual(model, u, m, span, jacobian)
+
+
+def shooting_unknowns(model: Model, scene: Scene, orbit: PeriodicOrbit) -> np.ndarray:
+    """The shooting unknowns (x_k, t_k) of a converged orbit (see ``shooting_residual``)."""
+    act = model.active
+    x0 = np.concatenate([orbit.eta[act], orbit.deta[act]])
+    if orbit.impact_times.size == 0:
+        return x0
+    span = orbit.period * 2.0 * math.pi / scene.forcing.omega
+    rows = np.zeros((orbit.impact_times.size, rec.N_IMPACT_FIELDS))
+    rows[:, IMPACT_TIME] = orbit.impact_times
+    tan = tangent(model, scene, x0[:act.size], x0[act.size:], 0.0, span, rows)
+    if tan.status != "ok":
+        raise ValueError(f"orbit: its impact sequence cannot be re-propagated ({tan.reason})")
+    return np.concatenate([np.append(b[1:], b[0]) for b in tan.bases[1:]])
+
+
+def orbit_from_unknowns(model: Model, scene: Scene, period: int, u: np.ndarray, m: int,
+                        iterations: int = 0, residual: float = 0.0) -> PeriodicOrbit:
+    """The ``PeriodicOrbit`` (phase-0 state, impacts, multipliers, clearance) of converged
+    shooting unknowns ``u`` with ``m`` impacts per orbit."""
+    span = period * 2.0 * math.pi / scene.forcing.omega
+    if m == 0:
+        return _orbit(model, scene, period, u, np.zeros(0), iterations, residual)
+    return _orbit_from_impacts(model, scene, period, u, m, span, iterations, residual)
+
+
+def impact_velocities(model: Model, u: np.ndarray, m: int, span: float) -> np.ndarray:
+    """v- at x_i of each impact of the shooting unknowns ``u`` (empty when m = 0)."""
+    n2 = 2 * model.omega.shape[0]
+    out = np.empty(m)
+    for k in range(m):
+        t_next = u[((k + 1) % m) * (n2 + 1) + n2] + (span if k == m - 1 else 0.0)
+        y, _ = _segment(model, u[k * (n2 + 1):k * (n2 + 1) + n2], u[k * (n2 + 1) + n2], t_next)
+        out[k] = model.phi_impact @ y[n2 // 2:]
+    return out
+
+
+CLEARANCE_SAMPLES = 64
+CLEARANCE_ROUNDS = 6
+"""``flight_clearance`` samples each flight at CLEARANCE_SAMPLES times and refines each
+interior maximum CLEARANCE_ROUNDS times on a grid of as many points over the bracket
+around it (the bracket shrinks ~30x a round; the maximum's value is quadratic in it)."""
+
+
+def flight_clearance(model: Model, u: np.ndarray, m: int, span: float) -> float:
+    """The smallest clearance -g at an interior maximum of the gap in the flights of the
+    shooting unknowns ``u`` (inf without one; negative: a flight passes through the stop).
+    The same quantity as ``PeriodicOrbit.min_clearance``, refined on grids (one compiled call
+    each) rather than by golden section: continuation evaluates it at every point."""
+    n2 = 2 * model.omega.shape[0]
+    if m == 0:
+        bases, t_end = np.append(0.0, u)[None, :], span
+    else:
+        bases = np.array([np.append(u[k * (n2 + 1) + n2], u[k * (n2 + 1):k * (n2 + 1) + n2])
+                          for k in range(m)])
+        t_end = bases[0, 0] + span
+    flight, law, _ = tangent_constants(model)
+    ends = np.append(bases[1:, 0], t_end)
+    best = -math.inf
+    for base, t_b in zip(bases, ends):
+        ts = np.linspace(base[0], t_b, CLEARANCE_SAMPLES)
+        g = _flight_gap(flight, law.phi, base, ts, n2 // 2)
+        for i in np.flatnonzero((g[1:-1] >= g[:-2]) & (g[1:-1] >= g[2:])) + 1:
+            lo, hi, top = ts[i - 1], ts[i + 1], g[i]
+            for _ in range(CLEARANCE_ROUNDS):
+                grid = np.linspace(lo, hi, CLEARANCE_SAMPLES)
+                values = _flight_gap(flight, law.phi, base, grid, n2 // 2)
+                j = int(np.argmax(values))
+                top = max(top, float(values[j]))
+                lo, hi = grid[max(j - 1, 0)], grid[min(j + 1, grid.size - 1)]
+            best = max(best, top)
+    return -best if best > -math.inf else math.inf
 
 
 def _residual(model: Model, u: np.ndarray, m: int, span: float, jacobian: bool):
