@@ -99,7 +99,7 @@ def flight_step(flight, stop, law, tol, t_end, buf, counters, base, point):
     return point, t_star, EVENT, st.OK
 
 
-@inline_kernel
+@kernel
 def _bounce_bracket(t_a, t_b, base, flight, stop, buf):
     """The safe end of a bounce step's bracket and where the root search starts; returns
     (t_lo, g_lo, guess, resolved).
