@@ -325,3 +325,30 @@ def test_shooting_refuses_what_it_cannot_do():
         vi.periodic_orbit(forced_scene(), period=0)
     with pytest.raises(ValueError, match=r"^obstacle\.law = 'penalty': periodic_orbit supports"):
         vi.periodic_orbit(forced_scene("penalty"))
+
+
+def test_sweeps_compile_the_tangent_kernels_in_the_parent():
+    """Workers must not each compile the tangent kernels on a cold start: ``warm_kernels``
+    (run in the parent before the workers start) loads both, and only with stability on.
+    A fresh process, so that nothing else has loaded them."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    code = """
+import sys
+from vibroimpact.kernels import tangent as tg
+from vibroimpact.sweep import sweep_from_dict
+from vibroimpact.sweep.points import warm_kernels
+table = {"beam": {"modes": 2, "damping": 0.02}, "obstacle": {"restitution": 0.8},
+         "forcing": {"amplitude": 72.0, "omega": 12.0},
+         "sweep": {"parameter": "forcing.omega", "values": [12.0, 13.0],
+                   "stability": sys.argv[1] == "on"}}
+warm_kernels(sweep_from_dict(table))
+print(len(tg.tangent_run.signatures), len(tg.tangent_periods.signatures))
+"""
+    src = str(Path(__file__).resolve().parents[1] / "src")
+    for switch, want in (("on", "1 1"), ("off", "0 0")):
+        out = subprocess.run([sys.executable, "-c", code, switch], capture_output=True, text=True,
+                             env={**__import__("os").environ, "PYTHONPATH": src}, check=True)
+        assert out.stdout.split()[-2:] == want.split(), (switch, out.stdout, out.stderr)

@@ -196,6 +196,19 @@ def lyapunov_from_periods(model: Model, scene: Scene, states: np.ndarray, period
     return float(np.sum(logs)) / (k * period), "ok", ""
 
 
+def compile_kernels(model: Model, scene: Scene) -> None:
+    """Compile (or load from numba's cache) the tangent kernels by running both over a tiny
+    stretch without impacts: sweeps do this in the parent before their workers start, so a
+    cold start compiles them once, with one notice, instead of once in every worker."""
+    if unavailable(model, scene):
+        return
+    n = model.omega.shape[0]
+    span = 1e-3 * (2.0 * math.pi / scene.forcing.omega if scene.forcing.omega > 0 else 1.0)
+    none = np.zeros((0, rec.N_IMPACT_FIELDS))
+    tangent(model, scene, np.zeros(n), np.zeros(n), 0.0, span, none)
+    lyapunov_from_periods(model, scene, np.zeros((2, 2 * n)), span, 0.0, none)
+
+
 @dataclass(frozen=True)
 class StroboscopicMap:
     """The p-period stroboscopic map at one state (forcing phase 0) and what continuation needs.

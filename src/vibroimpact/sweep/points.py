@@ -284,5 +284,9 @@ def _stack(rows: list[dict]) -> dict:
 
 def warm_kernels(spec: BifurcationSpec) -> None:
     """Compile (or load) the kernels once in the parent before workers start (the first
-    point's scene stands for all: a sweep changes values, not the method)."""
-    compile_kernels(point_scene(spec, 0))
+    point's scene stands for all: a sweep changes values, not the method), the tangent
+    kernels too when the sweep computes stability."""
+    scene = point_scene(spec, 0)
+    compile_kernels(scene)
+    if spec.stability:
+        stab.compile_kernels(prepare(scene), scene)
