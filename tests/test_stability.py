@@ -340,15 +340,24 @@ import sys
 from vibroimpact.kernels import tangent as tg
 from vibroimpact.sweep import sweep_from_dict
 from vibroimpact.sweep.points import warm_kernels
-table = {"beam": {"modes": 2, "damping": 0.02}, "obstacle": {"restitution": 0.8},
-         "forcing": {"amplitude": 72.0, "omega": 12.0},
-         "sweep": {"parameter": "forcing.omega", "values": [12.0, 13.0],
+omega = 1.6 * 9.869604401089358          # the default scene's 2-impact period-1 orbit
+table = {"beam": {"modes": 4, "damping": 0.02}, "obstacle": {"restitution": 0.8},
+         "forcing": {"amplitude": 72.0, "omega": omega},
+         "sweep": {"parameter": "forcing.omega", "values": [omega, 1.01 * omega],
                    "stability": sys.argv[1] == "on"}}
-warm_kernels(sweep_from_dict(table))
+spec = sweep_from_dict(table)
+warm_kernels(spec)
 print(len(tg.tangent_run.signatures), len(tg.tangent_periods.signatures))
+if spec.stability:      # what a worker then runs needs no other specialisation
+    from vibroimpact.sweep.bifurcation import point_scene
+    from vibroimpact.sweep.points import simulate_point
+    point = simulate_point(point_scene(spec, 0), 300, 8, 4, 1e-6, stability=True)
+    assert point["orbit_period"] == 1 and point["orbit_impacts"] == 2, point
+    assert point["lyapunov_method"] == 1, point
+    print(len(tg.tangent_run.signatures), len(tg.tangent_periods.signatures))
 """
     src = str(Path(__file__).resolve().parents[1] / "src")
-    for switch, want in (("on", "1 1"), ("off", "0 0")):
+    for switch, want in (("on", "1 1 1 1"), ("off", "0 0")):
         out = subprocess.run([sys.executable, "-c", code, switch], capture_output=True, text=True,
                              env={**__import__("os").environ, "PYTHONPATH": src}, check=True)
-        assert out.stdout.split()[-2:] == want.split(), (switch, out.stdout, out.stderr)
+        assert out.stdout.split() == want.split(), (switch, out.stdout, out.stderr)

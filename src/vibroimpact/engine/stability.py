@@ -135,7 +135,8 @@ def tangent(model: Model, scene: Scene, eta, deta, t0: float, t1: float, impacts
         return _nan_tangent(n, k, "unavailable", why)
     times = impacts[:, IMPACT_TIME]
     inside = (times > t0) & (times <= t1)
-    events = impacts[inside][:, [IMPACT_TIME, DURATION]]
+    # C order always (column indexing can give F order): one compiled specialisation
+    events = np.ascontiguousarray(impacts[inside][:, [IMPACT_TIME, DURATION]])
     flight, law, system = tangent_constants(model)
     e = np.array(eta, dtype=np.float64)
     d = np.array(deta, dtype=np.float64)
