@@ -34,19 +34,27 @@ def gauss_legendre_table(n_max=GAUSS_LEGENDRE_MAX_NODES):
     return x, w
 
 
+def modal_tables(model: Model):
+    """(Modes, PackedSystem): the modes and the held-beam or contact system of a Model as the
+    kernels take them (the driver, and the tangent dynamics of ``engine.stability``)."""
+    sk = model.stick
+    return (
+        Modes(omega=model.omega, decay=model.decay, omega_d=model.omega_d, b=model.modal_force,
+              forcing_omega=float(model.forcing_omega), forced=bool(model.forced)),
+        PackedSystem(vectors=sk.vectors, matrices=sk.matrices, touching=sk.touching,
+                     basis=sk.basis, eta_star=sk.eta_star, l0=float(sk.l0), beta=float(sk.beta)),
+    )
+
+
 def driver_constants(model: Model, scene: Scene, audit: bool, audit_quadrature: bool = False):
     """(modes, packed, stop, law, tolerances, quadrature): the named tuples ``run_exact``
     takes for a Model and the scene's solver settings (the Model's arrays, shared: kernels
     only read them).  ``audit_quadrature``: the audit's flight segments by Gauss-Legendre
     quadrature instead of in closed form (the tests' cross-check)."""
     solver = scene.solver
-    sk = model.stick
     gl_x, gl_w = gauss_legendre_table() if audit else (np.zeros((0, 0)),) * 2
     return (
-        Modes(omega=model.omega, decay=model.decay, omega_d=model.omega_d, b=model.modal_force,
-              forcing_omega=float(model.forcing_omega), forced=bool(model.forced)),
-        PackedSystem(vectors=sk.vectors, matrices=sk.matrices, touching=sk.touching,
-                     basis=sk.basis, eta_star=sk.eta_star, l0=float(sk.l0), beta=float(sk.beta)),
+        *modal_tables(model),
         Stop(phi=model.phi_impact, unit_velocity=float(model.unit_velocity)),
         Law(code=int(model.law_code), restitution=float(model.restitution),
             collocation=model.collocation, penalty=model.penalty,

@@ -18,9 +18,10 @@ import numpy as np
 from ..kernels import records as rec
 from ..kernels import status as st
 from ..kernels import tangent as tg
-from ..kernels.flight import Modes, flight_model
-from ..kernels.stick import PackedSystem, stick_model
+from ..kernels.flight import flight_model
+from ..kernels.stick import stick_model
 from ..scene import Scene
+from .closed_form import modal_tables
 from .memo import IdentityCache
 from .model import Model, prepare, prepare_cached
 from .runners import run
@@ -92,13 +93,7 @@ def screen(model: Model, scene: Scene, impacts: np.ndarray, sticks, section_time
 
 
 def _build_constants(model: Model):
-    modes = Modes(omega=model.omega, decay=model.decay, omega_d=model.omega_d,
-                  b=model.modal_force, forcing_omega=float(model.forcing_omega),
-                  forced=bool(model.forced))
-    sk = model.stick
-    packed = PackedSystem(vectors=sk.vectors, matrices=sk.matrices, touching=sk.touching,
-                          basis=sk.basis, eta_star=sk.eta_star, l0=float(sk.l0),
-                          beta=float(sk.beta))
+    modes, packed = modal_tables(model)
     law = tg.TangentLaw(code=int(model.law_code), phi=model.phi_impact,
                         unit_velocity=float(model.unit_velocity),
                         restitution=float(model.restitution), collocation=model.collocation)
