@@ -48,6 +48,8 @@ from .flight import flight_state, modal_acceleration
 MAX_ROOT_ITERATIONS = 200
 MAX_GRAZE_ITERATIONS = 40
 UNIT_ROUNDOFF = 2.0 ** -53
+BOUNCE_OVERSHOOT = 1.25
+"""A bounce step aims this far past the return the parabola predicts (``bounce_step``)."""
 CUBIC_NEWTON_STEPS = 6
 CUBIC_GAIN = 0.5   # try the cubic bound where its curvature is below this fraction of M2
 
@@ -228,7 +230,7 @@ def bounce_step(t, g, dg, eta, deta, phi_i, flight, limit):
     ddg = gap_curvature(t, eta, deta, flight, phi_i)
     if not (dg < 0.0 and ddg > 0.0 and g <= 0.0):
         return 0.0, ddg
-    s = min(1.25 * (-dg + math.sqrt(dg * dg - 2.0 * ddg * g)) / ddg, limit)
+    s = min(BOUNCE_OVERSHOOT * (-dg + math.sqrt(dg * dg - 2.0 * ddg * g)) / ddg, limit)
     return (s if ddg > gap_jerk_bound(eta, deta, phi_i, flight, s) * s else 0.0), ddg
 
 

@@ -9,8 +9,8 @@ from . import records as rec
 from . import status as st
 from ._jit import inline_kernel, kernel
 from .decisions import dot
-from .events import (bounce_step, certified_step, gap_noise, refine_gap_maximum,
-                     refine_gap_root)
+from .events import (BOUNCE_OVERSHOOT, bounce_step, certified_step, gap_noise,
+                     refine_gap_maximum, refine_gap_root)
 from .exact_state import DECISION, EVENT, FLIGHT, Point
 from .flight import flight_state
 
@@ -105,14 +105,14 @@ def _bounce_bracket(t_a, t_b, base, flight, stop, buf):
     (t_lo, g_lo, guess, resolved).
 
     g is convex on the step, below zero between the stop it left and the return, so the
-    return the parabola predicted (4/5 of the step) is tried first: on the safe side it is
+    return the parabola predicted (1 / BOUNCE_OVERSHOOT of the step) is tried first: on the safe side it is
     the bracket's end and its Newton point the start; else the step's middle is the end and
     the prediction the start.  ``resolved`` is False when neither is clearly off the stop
     (a bounce too shallow for float64).
     """
     eta = buf.scratch_eta
     deta = buf.scratch_deta
-    t_p = t_a + 0.8 * (t_b - t_a)
+    t_p = t_a + (1.0 / BOUNCE_OVERSHOOT) * (t_b - t_a)
     flight_state(t_p - base.t, base.phase, base.eta, base.deta, flight, eta, deta)
     g_p = dot(stop.phi, eta) - 1.0
     dg_p = dot(stop.phi, deta)
