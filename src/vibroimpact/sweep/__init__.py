@@ -138,13 +138,13 @@ from .driver import run_sweep
 from .kinds import KINDS, SWEEP_KINDS, load_sweep, plan_chunks, sweep_from_dict
 from .planning import Chunk
 from .points import classify_orbit, simulate_point, strobe_times
-from .spec import ERROR, STATUS_NAMES, Axis, SweepSpec
+from .spec import ERROR, NOT_RUN, STATUS_NAMES, Axis, SweepSpec
 from .timing import (NO_SETTING, TIMING_KEYS, TIMING_STATUS_NAMES, MethodSettings, TimingSpec,
                      reference_scene, timing_scene)
 
 __all__ = [
     "KINDS", "SWEEP_KINDS", "CONTINUATIONS", "SWEEP_KEYS", "GRID_KEYS", "TIMING_KEYS",
-    "ERROR", "STATUS_NAMES", "NO_SETTING", "TIMING_STATUS_NAMES", "TIMING_VARIABLES",
+    "ERROR", "NOT_RUN", "STATUS_NAMES", "NO_SETTING", "TIMING_STATUS_NAMES", "TIMING_VARIABLES",
     "Axis", "SweepSpec", "BifurcationSpec", "TimingSpec", "MethodSettings", "Chunk",
     "load_sweep", "sweep_from_dict", "sweep_fingerprint", "point_scene", "timing_scene",
     "reference_scene", "strobe_times", "classify_orbit", "simulate_point", "impact_errors",

@@ -19,7 +19,7 @@ from .bifurcation import BifurcationSpec
 from .points import LYAPUNOV_METHODS, STABLE_FLAGS
 from .cases import FLOOR_NOTE, FLOORS
 from .checkpoints import sweep_fingerprint
-from .spec import STATUS_NAMES, SweepSpec
+from .spec import NOT_RUN, STATUS_NAMES, SweepSpec
 from .timing import NO_SETTING, TIMING_STATUS_NAMES, TimingSpec
 
 MATCHING = "matched impacts: mutual nearest neighbours in time"
@@ -154,6 +154,12 @@ def bifurcation_dataset(spec: BifurcationSpec, done: dict) -> xr.Dataset:
     return xr.Dataset(data, coords=coords, attrs=attrs)
 
 
+def _point_status_meaning(code: int) -> str:
+    if code == NOT_RUN:
+        return "not computed yet (the run stopped before this point; --resume computes it)"
+    return st.MESSAGES.get(code, "the point raised an exception (see message)")
+
+
 def _bifurcation_variables(spec: BifurcationSpec, g: dict, shaped, point_dims) -> dict:
     rec = spec.record_periods
     pdims = point_dims + ("period",)
@@ -184,7 +190,7 @@ def _bifurcation_variables(spec: BifurcationSpec, g: dict, shaped, point_dims) -
             [f"{p}/{n}" if p else "" for p, n in zip(g["orbit_period"], g["orbit_impacts"])],
             dtype=object)), "p/n: n impacts per p forcing periods (\"\" if no orbit)"),
         "status": _status_var(shaped(g["status"]), point_dims, STATUS_NAMES, "simulation status",
-                              lambda c: st.MESSAGES.get(c, "the point raised an exception (see message)")),
+                              _point_status_meaning),
         "message": cf_label(point_dims, shaped(np.asarray(g["message"], dtype=object)),
                             "status message or error of the point"),
         "wall_time": _var(point_dims, shaped(g["wall_time"]), "wall-clock time of the point", "s"),

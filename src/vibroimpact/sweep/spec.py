@@ -18,7 +18,10 @@ from ..scene import Scene, scene_from_dict, with_value
 
 ERROR = -1
 """Status code of a point whose simulation raised a Python exception."""
-STATUS_NAMES = {ERROR: "error", **st.NAMES}
+NOT_RUN = -3
+"""Status code of a point not computed yet: what a streamed sweep file holds for the points of
+a run that was stopped before them (``--resume`` computes exactly these)."""
+STATUS_NAMES = {NOT_RUN: "not_run", ERROR: "error", **st.NAMES}
 """Every status code a sweep dataset can hold (kernel codes plus ``error``)."""
 
 SCENE_TABLES = _sc.TABLES
