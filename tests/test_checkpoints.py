@@ -9,16 +9,13 @@ import logging
 import math
 import os
 import shutil
-import subprocess
-import sys
 import unittest.mock
 
 import numpy as np
 import pytest
 import xarray as xr
 
-from vibroimpact.sweep import kinds, load_sweep, plan_chunks, run_sweep, sweep_from_dict
-from vibroimpact.sweep.checkpoints import Checkpoints
+from vibroimpact.sweep import kinds, plan_chunks, run_sweep, sweep_from_dict
 
 PI2 = math.pi ** 2
 
@@ -208,24 +205,3 @@ def test_unusable_directory_is_refused_with_the_fix(tmp_path, spec, make, why):
     assert "\n" not in message and why in message
     assert f"rm -r {parts}" in message
     assert sorted(os.listdir(tmp_path)) == before        # nothing written
-
-
-def test_cli_resume_over_a_damaged_chunk(tmp_path, spec, clean):
-    sweep = tmp_path / "ck.toml"
-    sweep.write_text(TEXT)
-    out_nc = tmp_path / "out.nc"
-    parts = tmp_path / "out.nc.parts"
-    run_sweep(load_sweep(sweep), checkpoint_dir=parts)     # the "killed" run's checkpoints
-    truncate(parts / "chunk-000001.npz")
-    proc = subprocess.run([sys.executable, "-m", "vibroimpact.cli", "sweep", str(sweep), "-o",
-                           str(out_nc), "--resume", "--jobs", "2", "--quiet"],
-                          capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stderr
-    assert "Traceback" not in proc.stderr
-    lines = [ln for ln in proc.stderr.splitlines() if "chunk-000001.npz" in ln]
-    assert len(lines) == 1 and "damaged" in lines[0] and "recomputing chunk 1" in lines[0]
-    assert not parts.exists()
-    with xr.open_dataset(out_nc) as ds:
-        resumed = ds.load().drop_vars("wall_time")
-    reference = run_sweep(load_sweep(sweep), jobs=1).drop_vars("wall_time")
-    xr.testing.assert_identical(resumed, reference)

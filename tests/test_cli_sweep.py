@@ -193,16 +193,34 @@ def test_plot_errors(tmp_path, capsys):
     assert not os.path.exists(tmp_path / "f.png")
 
 
-def test_existing_checkpoints_need_resume(tmp_path, capsys):
-    sweep = write(tmp_path, SWEEP + SCENE)
+def _interrupted_file(spec, path, fraction=0.5):
+    """The output file of a run stopped after ``fraction`` of its chunks (in plan order)."""
+    from vibroimpact.sweep.kinds import SWEEP_KINDS
+    from vibroimpact.sweep.stream import SweepFile
+
+    chunks = plan_chunks(spec)
+    sink = SweepFile.open(path, spec, False)
+    for c in chunks[: max(1, int(len(chunks) * fraction))]:
+        sink.write(SWEEP_KINDS[spec.kind].compute(spec, spec.n_modes_max,
+                                                  tuple((p[0], p[1], None) for p in c.pieces)))
+    sink.close()
+
+
+def test_an_unfinished_output_needs_resume(tmp_path, capsys):
+    sweep = write(tmp_path, SWEEP.replace('"both"', '"none"') + SCENE)
     out_nc = str(tmp_path / "out.nc")
-    run_sweep(load_sweep(sweep), checkpoint_dir=out_nc + ".parts")     # an "interrupted" sweep
+    _interrupted_file(load_sweep(sweep), out_nc)
+    before = open(out_nc, "rb").read()
     code, out, err = run_cli(capsys, "sweep", sweep, "-o", out_nc)
-    assert_user_error(code, err, "rerun with --resume")
-    write(tmp_path, SWEEP.replace("num = 8", "num = 9") + SCENE)       # edit the sweep file
+    assert_user_error(code, err, "unfinished run of this sweep", "rerun with --resume")
+    write(tmp_path, SWEEP.replace('"both"', '"none"').replace("num = 8", "num = 9") + SCENE)
     code, out, err = run_cli(capsys, "sweep", sweep, "-o", out_nc, "--resume")
-    assert_user_error(code, err, "--resume", "different sweep", "delete it to start over")
-    assert not os.path.exists(out_nc)
+    assert_user_error(code, err, "--resume", "different sweep", "delete it")
+    assert open(out_nc, "rb").read() == before          # refused: the file is untouched
+    with open(out_nc, "r+b") as fh:                      # damaged: refused, with the fix
+        fh.truncate(os.path.getsize(out_nc) // 2)
+    code, out, err = run_cli(capsys, "sweep", sweep, "-o", out_nc, "--resume")
+    assert_user_error(code, err, "--resume", "cannot be opened as netCDF", "delete it")
 
 
 KILL_SWEEP = f"""\
@@ -217,32 +235,46 @@ chunks = 48
 """
 
 
-def test_resume_after_sigkill(tmp_path, capsys):
+def _points_done(path):
+    """Points with a status other than not_run in a file another process is writing."""
+    import netCDF4
+
+    try:
+        with netCDF4.Dataset(path) as nc:
+            return int(np.sum(nc.variables["status"][:] != -3))
+    except (OSError, KeyError, RuntimeError):
+        return 0
+
+
+def test_resume_after_sigkill(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("HDF5_USE_FILE_LOCKING", "FALSE")    # read while the run writes
     sweep = write(tmp_path, KILL_SWEEP + SCENE)
     out_nc = str(tmp_path / "out.nc")
-    parts = out_nc + ".parts"
-    n_chunks = len(plan_chunks(load_sweep(sweep)))
+    n_points = load_sweep(sweep).n_points
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     proc = subprocess.Popen([sys.executable, "-m", "vibroimpact.cli", "sweep", sweep, "-o", out_nc,
                              "--jobs", "1", "--quiet"], stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE, env=env)
     try:
-        deadline = time.monotonic() + 60
+        deadline = time.monotonic() + 120
         while time.monotonic() < deadline and proc.poll() is None:
-            if os.path.isdir(parts) and any(f.startswith("chunk-") for f in os.listdir(parts)):
+            if os.path.exists(out_nc) and _points_done(out_nc) > 0:
                 break
-            time.sleep(0.005)
+            time.sleep(0.01)
         assert proc.poll() is None, proc.stderr.read().decode()
         proc.send_signal(signal.SIGKILL)
     finally:
         proc.wait()
     assert proc.returncode == -signal.SIGKILL
-    done = [f for f in os.listdir(parts) if f.startswith("chunk-")]
-    assert 1 <= len(done) < n_chunks
-    assert not os.path.exists(out_nc)
+    with xr.open_dataset(out_nc) as killed:          # a valid file with the finished points
+        flags = dict(zip(killed.status.attrs["flag_values"].tolist(),
+                         killed.status.attrs["flag_meanings"].split()))
+        names = [flags[int(c)] for c in killed.status.values]
+        assert 1 <= names.count("ok") and 1 <= names.count("not_run") < n_points
+        assert np.all(np.isnan(killed.strobe_w.values[np.array(names) == "not_run"]))
+        assert np.all(np.isfinite(killed.strobe_w.values[np.array(names) == "ok"]))
     code, out, err = run_cli(capsys, "sweep", sweep, "-o", out_nc, "--resume", "--jobs", "2", "--quiet")
     assert code == 0, err
-    assert not os.path.exists(parts)
     uninterrupted = run_sweep(load_sweep(sweep), jobs=1)
     with xr.open_dataset(out_nc) as resumed:
         resumed.load()

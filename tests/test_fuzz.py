@@ -658,7 +658,8 @@ def check_cli(argv, d, before, expect_ok=None):
         if argv[0] == "plot":                      # the figure's caption, beside it
             new -= {os.path.splitext(os.path.basename(output))[0] + ".txt"}
         assert not new, f"temp or checkpoint files left behind: {sorted(new)}"
-        assert not os.path.exists(output + ".parts")
+        if os.path.basename(output) + ".parts" not in before:      # not the user's own
+            assert not os.path.exists(output + ".parts")
     if expect_ok is not None:
         assert (code != 2) == expect_ok, (code, err)
     return code, err

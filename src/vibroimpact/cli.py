@@ -201,7 +201,7 @@ def _run_summary(ds, elapsed) -> str:
 
 def _sweep(args):
     from .examples import resolve
-    from .sweep import checkpoint_dir_for, load_sweep, run_sweep, write_sweep
+    from .sweep import SWEEP_KINDS, checkpoint_dir_for, load_sweep, run_sweep
 
     if args.jobs is not None and (args.scheduler is not None or args.dask_local is not None):
         raise ValueError("--jobs cannot be combined with --scheduler/--dask-local "
@@ -210,21 +210,18 @@ def _sweep(args):
         raise ValueError("--scheduler and --dask-local cannot be combined")
     spec = load_sweep(resolve(args.sweep, "sweep"))
     _check_output_path(args.output)
-    parts = checkpoint_dir_for(args.output)
     start = time.perf_counter()
     try:
-        ds = run_sweep(spec, jobs=args.jobs or 1, checkpoint_dir=parts, resume=args.resume,
+        ds = run_sweep(spec, jobs=args.jobs or 1, output=args.output, resume=args.resume,
                        scheduler=args.scheduler, dask_local=args.dask_local,
                        progress=not args.quiet)
     except KeyboardInterrupt:
-        print(f"vibroimpact: interrupted; finished chunks are kept in {parts}: "
-              "rerun with --resume to continue", file=sys.stderr)
+        kept = (f"the finished points are in {args.output}" if SWEEP_KINDS[spec.kind].streams
+                else f"finished chunks are kept in {checkpoint_dir_for(args.output)}")
+        print(f"vibroimpact: interrupted; {kept}: rerun with --resume to continue",
+              file=sys.stderr)
         return 130
     elapsed = time.perf_counter() - start
-    write_sweep(ds, args.output)
-    import shutil
-
-    shutil.rmtree(parts, ignore_errors=True)
     if not args.quiet:
         a = ds.attrs
         if a["kind"] == "timing":
@@ -236,6 +233,7 @@ def _sweep(args):
                   + (f" x {a['parameter2']}" if a["parameter2"] else "")
                   + f", continuation {a['continuation']}, in {elapsed:.3g} s; status: {a['statuses']}")
         print(f"wrote {args.output}")
+    ds.close()
     return 0
 
 

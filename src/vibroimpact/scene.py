@@ -36,25 +36,10 @@ except ImportError:  # pragma: no cover - Python < 3.11
     import tomli as tomllib
 
 __all__ = [
-    "LAWS",
-    "METHODS",
-    "BOUNDARIES",
-    "TABLES",
-    "Beam",
-    "Obstacle",
-    "Forcing",
-    "Initial",
-    "Solver",
-    "Output",
-    "Scene",
-    "load_scene",
-    "scene_from_dict",
-    "scene_to_dict",
-    "scene_to_toml",
-    "flatten_scene",
-    "with_value",
-    "valid_paths",
-    "initial_penetration",
+    "LAWS", "METHODS", "BOUNDARIES", "TABLES", "Beam", "Obstacle", "Forcing", "Initial",
+    "Solver", "Output", "Scene", "load_scene", "scene_from_dict", "scene_to_dict",
+    "scene_to_toml", "flatten_scene", "with_value", "valid_paths", "initial_penetration",
+    "FREE_FIELDS", "with_trusted_values",
 ]
 
 LAWS = ("impulse", "collocation", "penalty")
@@ -750,6 +735,42 @@ def flatten_scene(scene: Scene) -> dict[str, object]:
     """``{"beam.modes": 4, "obstacle.points": [...], ...}`` for every field; ``None`` omitted."""
     return {f"{name}.{key}": value
             for name, table in scene_to_dict(scene).items() for key, value in table.items()}
+
+
+FREE_FIELDS = frozenset({
+    "beam.damping", "obstacle.restitution", "forcing.amplitude", "forcing.x", "forcing.omega",
+    "solver.max_impacts", "solver.max_steps", "solver.penetration_tol", "solver.time_rtol",
+    "solver.chatter_velocity_tol", "solver.grazing_window", "solver.energy_audit",
+    "solver.rtol", "solver.atol", "solver.max_step",
+})
+"""Fields whose rules read the field alone, so a sweep checks such an axis once per value
+(``tests/test_stream.py`` checks each on scenes that differ in every other table)."""
+
+
+def with_trusted_values(scene: Scene, values: Mapping[str, Any]) -> Scene:
+    """A copy of ``scene`` with the fields at the dotted paths set, *without* validation: for
+    values known valid together (a sweep's axes, checked once per value; a few microseconds
+    where ``with_value`` validates the whole scene again)."""
+    tables = {}
+    for path, value in values.items():
+        name, key = path.split(".")
+        table = tables.get(name)
+        if table is None:
+            table = tables[name] = _unchecked_copy(getattr(scene, name))
+        object.__setattr__(table, key, value)
+    if not tables:
+        return scene
+    out = _unchecked_copy(scene)
+    for name, table in tables.items():
+        object.__setattr__(out, name, table)
+    return out
+
+
+def _unchecked_copy(obj):
+    copy = object.__new__(type(obj))      # a frozen dataclass, without __post_init__
+    for f in dataclasses.fields(obj):
+        object.__setattr__(copy, f.name, getattr(obj, f.name))
+    return copy
 
 
 def with_value(scene: Scene, path: str, value: Any) -> Scene:

@@ -9,8 +9,8 @@ directly and build no Dataset per point.  See docs/architecture.md.
 """
 
 from .drive import INITIAL_IMPACT_CAPACITY, RunResult, drive
-from .model import Model, initial_modal_state, prepare
+from .model import Model, PointModels, initial_modal_state, prepare
 from .runners import RUNNERS, compile_kernels, run, simulate
 
 __all__ = ["Model", "RunResult", "RUNNERS", "INITIAL_IMPACT_CAPACITY", "drive",
-           "initial_modal_state", "prepare", "run", "simulate"]
+           "initial_modal_state", "PointModels", "prepare", "run", "simulate"]

@@ -7,6 +7,7 @@ held-beam or penalty-contact system.  The kernels never see a Scene.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, fields
 
@@ -141,3 +142,31 @@ def prepare_cached(scene: Scene) -> Model:
     arrays are shared: read them, never write them."""
     return _MODELS.get(tuple(getattr(scene, name) for name in MODEL_TABLES),
                        lambda: prepare(scene))
+
+
+POINT_MODELS = 64
+"""Distinct Models a ``PointModels`` keeps (a sweep's chunk rarely needs more than a few)."""
+
+
+class PointModels:
+    """The Models of many scenes that differ in a few values (the points of a sweep), each
+    built once per distinct set of the tables that shape it.
+
+    ``prepare`` reads the forcing frequency only as a scalar (when it is > 0), so scenes
+    that differ only there share one build: the Model is the same but for ``forcing_omega``.
+    Every Model returned equals ``prepare(scene)`` exactly."""
+
+    def __init__(self):
+        self._built: dict = {}
+
+    def get(self, scene: Scene) -> Model:
+        f = scene.forcing
+        key = (scene.beam, scene.obstacle, scene.initial, f.amplitude, f.x, f.omega > 0.0)
+        model = self._built.get(key)
+        if model is None:
+            if len(self._built) >= POINT_MODELS:
+                self._built.clear()
+            model = self._built[key] = prepare(scene)
+        if model.forcing_omega != f.omega:
+            model = dataclasses.replace(model, forcing_omega=float(f.omega))
+        return model

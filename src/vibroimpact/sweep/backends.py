@@ -24,6 +24,11 @@ def run_chunk(compute, spec, n_modes: int, chunk_id: int, pieces):
         return chunk_id, compute(spec, n_modes, pieces)
 
 
+DASK_TASKS_PER_WORKER = 4
+"""Chunks submitted to a Dask cluster ahead of the results, per worker thread: enough to keep
+every worker busy while results travel back, few enough that the client holds little."""
+
+
 class Backend:
     """joblib's loky (jobs > 1), in-process (jobs = 1), or dask (scheduler / dask_local)."""
 
@@ -63,21 +68,69 @@ class Backend:
         self._stack.close()
         return False
 
-    def map(self, tasks):
-        """Run ``run_chunk`` argument tuples; yield (chunk_id, arrays) as they finish."""
-        if not self.dask and self.jobs == 1:
-            for task in tasks:
-                yield run_chunk(*task)
-            return
+    @property
+    def workers(self) -> int:
+        """How many chunks run at once: the jobs, or the cluster's worker threads."""
+        if not self.dask:
+            return self.jobs
+        threads = sum(w.get("nthreads", 1) for w in
+                      self.client.scheduler_info().get("workers", {}).values())
+        return max(1, threads)
+
+    def stream(self, ready):
+        """Run tasks as they become ready; yield (chunk_id, arrays) as each finishes.
+
+        ``ready()`` returns the ``run_chunk`` argument tuples that can start now (it is asked
+        again after every result: a finished chunk can unlock the next of its chain)."""
         if self.dask:
-            config = joblib.parallel_config(backend="dask")
-            n_jobs = -1
-            batch_size = 1
-        else:
-            config = joblib.parallel_config(backend="loky", inner_max_num_threads=1)
-            n_jobs = self.jobs
-            batch_size = LOKY_BATCH_SIZE
+            yield from self._dask_stream(ready)
+            return
+        tasks = ready()
+        if self.jobs == 1:
+            while tasks:
+                yield run_chunk(*tasks[0])
+                tasks = tasks[1:] + ready()
+            return
+        while tasks:
+            yield from self.map(tasks)
+            tasks = ready()
+
+    def _dask_stream(self, ready):
+        """Submit to the cluster a window of tasks ahead of the results (so that the client
+        holds a few results at a time, not every chunk's) and top it up as each comes back."""
+        from dask.distributed import as_completed
+
+        window = DASK_TASKS_PER_WORKER * self.workers
+        queue = list(ready())
+        spec = None
+        running = as_completed()
+        submitted = 0
+
+        def submit():
+            nonlocal spec, submitted
+            compute, work, n_modes, cid, pieces = queue.pop(0)
+            if spec is None:
+                spec = self.client.scatter(work, broadcast=True)
+            running.add(self.client.submit(run_chunk, compute, spec, n_modes, cid, pieces,
+                                           pure=False))
+            submitted += 1
+
+        while queue and submitted < window:
+            submit()
+        for future in running:
+            result = future.result()
+            future.release()
+            submitted -= 1
+            queue.extend(ready())
+            while queue and submitted < window:
+                submit()
+            yield result
+
+    def map(self, tasks):
+        """Run ``run_chunk`` argument tuples on loky workers; yield (chunk_id, arrays) as
+        they finish."""
+        config = joblib.parallel_config(backend="loky", inner_max_num_threads=1)
         with config:
-            parallel = joblib.Parallel(n_jobs=n_jobs, return_as="generator_unordered",
-                                       batch_size=batch_size)
+            parallel = joblib.Parallel(n_jobs=self.jobs, return_as="generator_unordered",
+                                       batch_size=LOKY_BATCH_SIZE)
             yield from parallel(joblib.delayed(run_chunk)(*t) for t in tasks)

@@ -3,13 +3,16 @@ simulated and recorded) and the scene of each point of the grid."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import ClassVar
 
 from .. import scene as _sc
-from ..scene import Scene, with_value
+import numpy as np
+
+from ..scene import Scene, with_trusted_values, with_value
 from .spec import (MAX_POINTS, MAX_RECORD, Axis, SweepSpec, axis_names, check_keys, fail,
                    parse_axis, parse_chunks)
 
@@ -45,7 +48,10 @@ class BifurcationSpec(SweepSpec):
 
     @property
     def n_modes_max(self) -> int:
-        return max(point_modes(self, pid) for pid in range(self.n_points))
+        for axis in self.axes:
+            if axis.path == "beam.modes":
+                return max(int(v) for v in axis.values)
+        return self.base.beam.modes
 
 
 def parse_bifurcation(table: Mapping, base: Scene, text: str, source: str) -> BifurcationSpec:
@@ -82,32 +88,47 @@ def parse_bifurcation(table: Mapping, base: Scene, text: str, source: str) -> Bi
     spec = BifurcationSpec(base=base, text=text, source=source, axes=axes, chunks=chunks,
                            continuation=cont, transient_periods=tr, record_periods=rec,
                            max_period=maxp, tolerance=tol, stability=stability)
-    _check_points(spec, table)
-    return spec
+    return _check_points(spec, table)
 
 
-def _check_points(spec: BifurcationSpec, table: Mapping) -> None:
-    """Build each point's scene once: values the scene rejects fail here, naming the field."""
+def _check_points(spec: BifurcationSpec, table: Mapping) -> BifurcationSpec:
+    """Every point's scene is valid, checked once per axis value, not once per point.
+
+    Each value is checked on the base scene (its cleaned value is what the points get).  That
+    settles every point when at most one axis is outside ``scene.FREE_FIELDS`` (the validity
+    of a free field's value never depends on another field); two coupled axes (e.g.
+    ``beam.modes`` x ``obstacle.x``) are checked point by point.  Returns the spec with the
+    cleaned axis values."""
+    axes = []
     for axis, where in zip(spec.axes, ("sweep", "sweep.grid")):
         given = "values" in (table.get("grid", {}) if where == "sweep.grid" else table)
+        table_name, key = axis.path.split(".")
+        cleaned = []
         for i, v in enumerate(axis.values):
+            label = (f"{where}.values[{i}]" if given else
+                     f"{where}.start/stop/num (its value number {i + 1} of {len(axis.values)})")
             try:
-                with_value(spec.base, axis.path, v)
+                scene = with_value(spec.base, axis.path, v)
             except ValueError as err:
-                label = (f"{where}.values[{i}]" if given else
-                         f"{where}.start/stop/num (its value number {i + 1} of {len(axis.values)})")
                 raise ValueError(f"{label}: {err}") from None
-    _, n1, n2 = spec.shape
-    for j in range(n2):
-        for i in range(n1):
-            try:
-                scene = point_scene(spec, i + j * n1)
-            except ValueError as err:
-                raise ValueError(f"sweep point {_point_label(spec, i, j)}: {err}") from None
+            cleaned.append(getattr(getattr(scene, table_name), key))
             if scene.forcing.omega <= 0.0:
                 raise fail("forcing.omega", scene.forcing.omega,
-                           f"must be > 0 in a bifurcation sweep (samples are taken every forcing "
-                           f"period 2 pi/omega; point {_point_label(spec, i, j)})")
+                           "must be > 0 in a bifurcation sweep (samples are taken every forcing "
+                           f"period 2 pi/omega; {label})")
+        axes.append(dataclasses.replace(axis, values=tuple(cleaned)))
+    spec = dataclasses.replace(spec, axes=tuple(axes))
+    coupled = [a for a in spec.axes if a.path not in _sc.FREE_FIELDS]
+    if len(coupled) > 1:
+        _, n1, n2 = spec.shape
+        for j in range(n2):
+            for i in range(n1):
+                try:
+                    with_value(with_value(spec.base, spec.axes[0].path, spec.axes[0].values[i]),
+                               spec.axes[1].path, spec.axes[1].values[j])
+                except ValueError as err:
+                    raise ValueError(f"sweep point {_point_label(spec, i, j)}: {err}") from None
+    return spec
 
 
 def _point_label(spec: BifurcationSpec, i: int, j: int) -> str:
@@ -126,12 +147,11 @@ def unflat(spec: BifurcationSpec, pid: int) -> tuple[int, int, int]:
 
 
 def point_scene(spec: BifurcationSpec, pid: int) -> Scene:
-    """Scene of flat point ``pid`` = (direction * n2 + j) * n1 + i of a bifurcation sweep."""
+    """Scene of flat point ``pid`` = (direction * n2 + j) * n1 + i of a bifurcation sweep
+    (its values were validated with the spec: built without validating again)."""
     _, i, j = unflat(spec, pid)
-    scene = with_value(spec.base, spec.axes[0].path, spec.axes[0].values[i])
-    if len(spec.axes) > 1:
-        scene = with_value(scene, spec.axes[1].path, spec.axes[1].values[j])
-    return scene
+    return with_trusted_values(spec.base, {axis.path: axis.values[idx]
+                                           for axis, idx in zip(spec.axes, (i, j))})
 
 
 def point_modes(spec: BifurcationSpec, pid: int) -> int:
@@ -141,14 +161,20 @@ def point_modes(spec: BifurcationSpec, pid: int) -> int:
     return spec.base.beam.modes
 
 
-def _point_omega(spec: BifurcationSpec, pid: int) -> float:
-    for axis, idx in zip(spec.axes, unflat(spec, pid)[1:]):
-        if axis.path == "forcing.omega":
-            return float(axis.values[idx])
-    return spec.base.forcing.omega
+def _axis_grid(spec: BifurcationSpec, path: str, default: float) -> np.ndarray:
+    """The value of scene field ``path`` at every flat point id (float64)."""
+    nd, n1, n2 = spec.shape
+    grid = np.full((nd, n2, n1), float(default))
+    for k, axis in enumerate(spec.axes):
+        if axis.path == path:
+            values = np.asarray(axis.values, dtype=np.float64)
+            grid[...] = values[None, None, :] if k == 0 else values[None, :, None]
+    return grid.ravel()
 
 
-def point_cost(spec: BifurcationSpec, pid: int) -> float:
-    """Expected relative cost of one point (only balances chunks; results never depend on it)."""
-    period = 2.0 * math.pi / _point_omega(spec, pid)
-    return (spec.transient_periods + spec.record_periods) * period * period * point_modes(spec, pid)
+def point_costs(spec: BifurcationSpec) -> np.ndarray:
+    """Expected relative cost of every point, by flat id (only balances chunks; results never
+    depend on it): simulated time x forcing period (impacts per unit time grow with it) x modes."""
+    period = 2.0 * math.pi / _axis_grid(spec, "forcing.omega", spec.base.forcing.omega)
+    modes = _axis_grid(spec, "beam.modes", spec.base.beam.modes)
+    return (spec.transient_periods + spec.record_periods) * period * period * modes

@@ -110,10 +110,8 @@ def bifurcation_dataset(spec: BifurcationSpec, done: dict) -> xr.Dataset:
     on ``mode``."""
     g = _gather(spec, done)
     nd, n1, n2 = spec.shape
-    rec = spec.record_periods
     two_d = len(spec.axes) > 1
     both = spec.continuation == "both"
-    point_dims = (("direction",) if both else ()) + tuple(a.name for a in spec.axes)
 
     def shaped(values, extra=()):
         a = np.asarray(values).reshape((nd, n2, n1) + tuple(extra))
@@ -124,34 +122,93 @@ def bifurcation_dataset(spec: BifurcationSpec, done: dict) -> xr.Dataset:
             a = a[0]
         return a
 
-    data = _bifurcation_variables(spec, g, shaped, point_dims)
+    data = _point_variables(spec, g, shaped, point_dims(spec))
+    return xr.Dataset(data, coords=bifurcation_coords(spec, g["eta_last"].shape[1]),
+                      attrs=bifurcation_attrs(spec, status_counts(g["status"])))
+
+
+def point_dims(spec: BifurcationSpec) -> tuple[str, ...]:
+    """The dimensions of one point: (direction,) parameter[, parameter2]."""
+    both = spec.continuation == "both"
+    return (("direction",) if both else ()) + tuple(a.name for a in spec.axes)
+
+
+def bifurcation_rows(spec: BifurcationSpec, g: dict) -> dict[str, xr.Variable]:
+    """The variables of the points in ``g`` (a chunk's arrays), one row per point on a
+    leading dimension ``point``: what a streamed file writes at those points' places."""
+    return _point_variables(spec, g, lambda values, extra=(): np.asarray(values), ("point",))
+
+
+def _point_variables(spec: BifurcationSpec, g: dict, shaped, dims) -> dict[str, xr.Variable]:
+    data = _bifurcation_variables(spec, g, shaped, dims)
     if spec.stability:
-        data.update(_stability_variables(g, shaped, point_dims))
+        data.update(_stability_variables(g, shaped, dims))
+    if spec.continuation != "none":
+        data.update(_carry_variables(g, shaped, dims))
+    return data
+
+
+def bifurcation_coords(spec: BifurcationSpec, n_modes: int) -> dict:
+    """The coordinates of a bifurcation sweep's Dataset (``n_modes``: its modal vectors'
+    length, the largest number of modes of any point)."""
+    rec = spec.record_periods
     coords = {}
     for axis in spec.axes:
         coords.update(_axis_coords(axis))
     coords["period"] = ("period", np.arange(spec.transient_periods, spec.transient_periods + rec),
                         {"long_name": "forcing period index k of the sample at t = k 2 pi / omega",
                          "units": DIMENSIONLESS})
-    coords["mode"] = ("mode", np.arange(1, g["eta_last"].shape[1] + 1),
+    coords["mode"] = ("mode", np.arange(1, n_modes + 1),
                       {"long_name": "mode number j", "units": DIMENSIONLESS})
     if spec.stability:
-        coords["multiplier"] = ("multiplier", np.arange(g["multiplier_abs"].shape[1]), {
+        coords["multiplier"] = ("multiplier", np.arange(2 * n_modes), {
             "long_name": "rank of the Floquet multiplier by modulus (0: largest)",
             "units": DIMENSIONLESS})
-    if both:
+    if spec.continuation == "both":
         coords["direction"] = ("direction", np.array(["up", "down"], dtype=object),
                                {"long_name": "continuation direction"})
+    return coords
+
+
+def status_counts(codes) -> dict[int, int]:
+    """How many points have each status code."""
+    values, counts = np.unique(np.asarray(codes), return_counts=True)
+    return {int(v): int(c) for v, c in zip(values, counts)}
+
+
+def bifurcation_attrs(spec: BifurcationSpec, counts: dict[int, int]) -> dict:
+    """The global attributes of a bifurcation sweep's Dataset (``counts``: points per status)."""
     attrs = _common_attrs(spec, "vibroimpact bifurcation sweep")
     attrs.update(
-        parameter=spec.axes[0].path, parameter2=spec.axes[1].path if two_d else "",
+        parameter=spec.axes[0].path, parameter2=spec.axes[1].path if len(spec.axes) > 1 else "",
         continuation=spec.continuation, transient_periods=spec.transient_periods,
-        record_periods=rec, max_period=spec.max_period, tolerance=spec.tolerance,
+        record_periods=spec.record_periods, max_period=spec.max_period, tolerance=spec.tolerance,
         points=spec.n_points, stability=int(spec.stability),
-        statuses=", ".join(f"{STATUS_NAMES[c]} {int(np.sum(g['status'] == c))}"
-                           for c in sorted(STATUS_NAMES) if np.any(g["status"] == c)),
+        statuses=", ".join(f"{STATUS_NAMES[c]} {counts[c]}" for c in sorted(STATUS_NAMES)
+                           if counts.get(c)),
     )
-    return xr.Dataset(data, coords=coords, attrs=attrs)
+    return attrs
+
+
+def _carry_variables(g: dict, shaped, point_dims) -> dict:
+    """The state each point of a continuation chain hands on to the next (what a resumed run
+    starts the rest of a chain from)."""
+    mdims = point_dims + ("mode",)
+    nm = g["carry_eta"].shape[1]
+    note = ("forcing phase zero; the end state of a run with status ok, else its last finite "
+            "sample; zero padded beyond the point's modes")
+    return {
+        "carry_valid": cf_flags(point_dims, shaped(np.asarray(g["carry_valid"], dtype=np.int8)),
+                                "whether the point hands a state on to the next point of its "
+                                "continuation chain", {0: "no", 1: "yes"},
+                                comment="no: the next point starts from the scene's own state"),
+        "carry_eta": _var(mdims, shaped(g["carry_eta"], (nm,)),
+                          "modal displacement handed on to the next point of the chain",
+                          scale="displacement", comment=note),
+        "carry_eta_dot": _var(mdims, shaped(g["carry_deta"], (nm,)),
+                              "modal velocity handed on to the next point of the chain",
+                              scale="velocity", comment=note),
+    }
 
 
 def _point_status_meaning(code: int) -> str:

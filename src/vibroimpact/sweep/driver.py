@@ -1,30 +1,41 @@
-"""``run_sweep``: plan the chunks, run them wave by wave on a backend (checkpointing each in
-the parent), and assemble the Dataset of the sweep's kind."""
+"""``run_sweep``: plan the chunks for the workers there are, run them on a backend as a
+stream, and either assemble the Dataset in memory or write each finished chunk into the
+output file as it arrives (kinds that stream; the file is then its own checkpoint)."""
 
 from __future__ import annotations
 
 import dataclasses
 import os
+import shutil
 import sys
 
+import numpy as np
+import xarray as xr
 from tqdm import tqdm
 
 from .backends import Backend
-from .checkpoints import Checkpoints
+from .checkpoints import Checkpoints, checkpoint_dir_for
+from .datasets import write_sweep
 from .kinds import SWEEP_KINDS
 from .spec import SweepSpec, fail
+from .stream import SweepFile
 
 
 def run_sweep(spec: SweepSpec, *, jobs: int = 1, checkpoint_dir: str | None = None,
               resume: bool = False, scheduler: str | None = None, dask_local: int | None = None,
-              progress: bool = False):
+              progress: bool = False, output: str | os.PathLike[str] | None = None):
     """Run a sweep and return its Dataset (bifurcation or timing).
 
     ``jobs``: local worker processes (joblib/loky; 1 = in this process).  ``scheduler`` /
-    ``dask_local``: run on a Dask cluster instead.  ``checkpoint_dir``: write each finished
-    chunk there; with ``resume`` the chunks already there are reused (fingerprint checked).
-    ``progress``: a tqdm bar on stderr.  The result does not depend on ``jobs`` or the backend
-    (apart from ``wall_time``).
+    ``dask_local``: run on a Dask cluster instead.  ``output``: write the netCDF file there —
+    a bifurcation sweep writes each chunk into it as the chunk finishes (the client holds a
+    few chunks, whatever the number of points; a killed run leaves a valid file whose
+    unfinished points have status ``not_run``, and ``resume`` computes just those) and
+    returns the file opened lazily (close it); a timing sweep checkpoints its chunks in
+    ``OUT.nc.parts`` and writes the file at the end.  Without ``output`` the Dataset is
+    assembled in memory; ``checkpoint_dir`` then checkpoints each chunk there and ``resume``
+    reuses them (fingerprint checked).  ``progress``: a tqdm bar on stderr.  The result does
+    not depend on ``jobs``, the backend or the chunking (apart from ``wall_time``).
     """
     if not isinstance(jobs, int) or isinstance(jobs, bool) or jobs < 1:
         raise fail("--jobs", jobs, "must be an integer >= 1")
@@ -33,43 +44,111 @@ def run_sweep(spec: SweepSpec, *, jobs: int = 1, checkpoint_dir: str | None = No
     if scheduler is not None and dask_local is not None:
         raise ValueError("--scheduler and --dask-local cannot be combined")
     kind = SWEEP_KINDS[spec.kind]
-    chunks = kind.plan(spec)
+    if output is not None and kind.streams:
+        return _streamed(spec, os.fspath(output), resume, jobs, scheduler, dask_local, progress)
+    if output is not None:
+        checkpoint_dir = checkpoint_dir_for(output)
+    ds = _in_memory(spec, checkpoint_dir, resume, jobs, scheduler, dask_local, progress)
+    if output is not None:
+        write_sweep(ds, output)
+        shutil.rmtree(checkpoint_dir, ignore_errors=True)
+    return ds
+
+
+def _in_memory(spec, checkpoint_dir, resume, jobs, scheduler, dask_local, progress):
+    """Every chunk's arrays kept until the end, then one Dataset (checkpointed if asked)."""
+    kind = SWEEP_KINDS[spec.kind]
     store = None
-    if checkpoint_dir is not None:
-        store = Checkpoints(os.fspath(checkpoint_dir), spec, chunks)
+    if checkpoint_dir is not None:        # the chunking must not change between runs
+        store = Checkpoints(os.fspath(checkpoint_dir), spec, kind.plan(spec, 1, None))
         store.check(resume)
-    work = dataclasses.replace(spec, text="")       # the file text stays in the parent
-    n_modes = spec.n_modes_max
-    if kind.warm is not None and (jobs > 1 or scheduler is not None or dask_local is not None):
-        kind.warm(spec)
+    _warm(spec, jobs, scheduler, dask_local)
     with Backend(jobs, scheduler, dask_local) as backend:
+        chunks = (list(store.chunks.values()) if store is not None
+                  else kind.plan(spec, backend.workers, None))
         done = store.open() if store is not None else {}
-        bar = tqdm(total=spec.n_points, initial=sum(chunks[c].n_points for c in done),
-                   unit="pt", disable=not progress, file=sys.stderr, dynamic_ncols=True,
-                   desc=os.path.basename(spec.source) if spec.source else "sweep")
-        try:
-            for wave in sorted({c.wave for c in chunks}):
-                todo = sorted((c for c in chunks if c.wave == wave and c.id not in done),
-                              key=lambda c: -c.cost)
-                tasks = [(kind.compute, work, n_modes, c.id,
-                          tuple((p[0], p[1], _start_state(done, p)) for p in c.pieces))
-                         for c in todo]
-                for cid, arrays in backend.map(tasks):
-                    if store is not None:
-                        store.save(cid, arrays)
-                    done[cid] = arrays
-                    bar.update(chunks[cid].n_points)
-        finally:
-            bar.close()
+
+        def finished(cid, arrays):
+            if store is not None:
+                store.save(cid, arrays)
+            done[cid] = arrays
+
+        carries = {cid: _last_carry(arrays) for cid, arrays in done.items()}
+        _run_chunks(spec, backend, chunks, set(done), carries, {}, finished, progress)
     return kind.dataset(spec, done)
 
 
-def _start_state(done: dict, piece) -> tuple | None:
-    """The state the previous chunk of a chain handed on (None: the scene's own)."""
-    prev = piece[2]
-    if prev < 0:
+def _streamed(spec, output, resume, jobs, scheduler, dask_local, progress):
+    """Each finished chunk written into ``output`` as it arrives; resumed from the file."""
+    kind = SWEEP_KINDS[spec.kind]
+    SweepFile.check(output, spec, resume)        # refuse before any work
+    _warm(spec, jobs, scheduler, dask_local)
+    with Backend(jobs, scheduler, dask_local) as backend:
+        sink = SweepFile.open(output, spec, resume)
+        try:
+            chunks = kind.plan(spec, backend.workers, ~sink.done)
+            _run_chunks(spec, backend, chunks, set(), {}, sink.starts,
+                        lambda cid, arrays: sink.write(arrays), progress,
+                        initial=int(np.sum(sink.done)))
+        finally:
+            sink.close()
+    return xr.open_dataset(output)
+
+
+def _warm(spec, jobs, scheduler, dask_local):
+    kind = SWEEP_KINDS[spec.kind]
+    if kind.warm is not None and (jobs > 1 or scheduler is not None or dask_local is not None):
+        kind.warm(spec)
+
+
+def _run_chunks(spec, backend, chunks, done: set, carries: dict, starts: dict, finished,
+                progress, initial=None):
+    """Run the chunks not in ``done`` as a stream: a chunk is submitted once the chunk that
+    hands it its start state has finished (continuation chains), and each result goes to
+    ``finished(cid, arrays)`` as it arrives.  ``carries``: the state each finished chunk of
+    a chain handed on; ``starts``: the start state of a chain resumed midway (by first id)."""
+    kind = SWEEP_KINDS[spec.kind]
+    work = dataclasses.replace(spec, text="")       # the file text stays in the parent
+    n_modes = spec.n_modes_max
+    by_id = {c.id: c for c in chunks}
+    if initial is None:
+        initial = sum(by_id[c].n_points for c in done if c in by_id)
+    bar = tqdm(total=spec.n_points, initial=initial, unit="pt", disable=not progress,
+               file=sys.stderr, dynamic_ncols=True,
+               desc=os.path.basename(spec.source) if spec.source else "sweep")
+    waiting = {c.id: c for c in chunks if c.id not in done}
+
+    def ready():
+        out = [c for c in waiting.values()
+               if all(p[2] < 0 or p[2] in carries for p in c.pieces)]
+        for c in out:
+            del waiting[c.id]
+        return [(kind.compute, work, n_modes, c.id,
+                 tuple((p[0], p[1], _start_state(carries, starts, p)) for p in c.pieces))
+                for c in sorted(out, key=lambda c: -c.cost)]
+
+    try:
+        for cid, arrays in backend.stream(ready):
+            carries[cid] = _last_carry(arrays)
+            finished(cid, arrays)
+            bar.update(by_id[cid].n_points)
+    finally:
+        bar.close()
+
+
+def _last_carry(arrays: dict) -> tuple | None:
+    """The state a chunk's last point handed on (None: the next starts from its scene)."""
+    if "carry_valid" not in arrays or not bool(arrays["carry_valid"][-1]):
         return None
-    r = done[prev]
-    if not bool(r["carry_valid"][-1]):
+    return (arrays["carry_eta"][-1].copy(), arrays["carry_deta"][-1].copy())
+
+
+def _start_state(carries: dict, starts: dict, piece) -> tuple | None:
+    """The state a piece of a chain starts from: what the previous chunk of the chain handed
+    on, or, for a chain resumed midway, what its last finished point handed on."""
+    ids, chained, previous = piece
+    if not chained:
         return None
-    return (r["carry_eta"][-1].copy(), r["carry_deta"][-1].copy())
+    if previous >= 0:
+        return carries[previous]
+    return starts.get(int(ids[0]))

@@ -24,16 +24,19 @@ class Kind:
     """What one sweep kind does at each stage of a sweep."""
 
     parse: Callable     # ([sweep] table, base scene, text, source) -> its SweepSpec subclass
-    plan: Callable      # spec -> [Chunk]
+    plan: Callable      # (spec, workers, todo mask or None) -> [Chunk]
     compute: Callable   # (spec, n_modes, chunk pieces) -> per-point arrays, in a worker
     dataset: Callable   # (spec, {chunk id: arrays}) -> xarray.Dataset
     warm: Callable | None = None
     """Compile the kernels in the parent before workers start (None: the workers do it)."""
+    streams: bool = False
+    """Its output file is written chunk by chunk and is its own checkpoint (``sweep/stream.py``);
+    otherwise the chunks are checkpointed in ``OUT.nc.parts`` and the file written at the end."""
 
 
 SWEEP_KINDS = {
     "bifurcation": Kind(parse_bifurcation, plan_bifurcation, compute_points, bifurcation_dataset,
-                        warm=warm_kernels),
+                        warm=warm_kernels, streams=True),
     "timing": Kind(parse_timing, plan_timing, compute_cases, timing_dataset, warm=warm_cases),
 }
 KINDS = tuple(SWEEP_KINDS)
@@ -71,6 +74,7 @@ def load_sweep(path: str | os.PathLike[str]) -> SweepSpec:
         raise ValueError(f"{name}: {err}") from None
 
 
-def plan_chunks(spec: SweepSpec) -> list[Chunk]:
-    """Chunks of work, determined by the sweep file alone (never by the number of jobs)."""
-    return SWEEP_KINDS[spec.kind].plan(spec)
+def plan_chunks(spec: SweepSpec, workers: int = 1, todo=None) -> list[Chunk]:
+    """Chunks of work for ``workers`` workers (``todo``: mask of the points left to compute).
+    Which points a chunk holds never changes what they compute: results do not depend on it."""
+    return SWEEP_KINDS[spec.kind].plan(spec, workers, todo)

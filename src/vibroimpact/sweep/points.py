@@ -8,14 +8,14 @@ import time
 
 import numpy as np
 
-from ..engine import compile_kernels, prepare
+from ..engine import PointModels, compile_kernels, prepare
 from ..engine import run as run_model
 from ..engine import stability as stab
 from ..kernels import status as st
 from ..kernels.records import IMPACT_COLUMNS
 from ..scene import Scene
 from .bifurcation import BifurcationSpec, point_modes, point_scene
-from .spec import ERROR
+from .spec import ERROR, NOT_RUN
 
 IMPACT_TIME = IMPACT_COLUMNS["impact_time"]
 VELOCITY_BEFORE = IMPACT_COLUMNS["velocity_before"]
@@ -59,15 +59,16 @@ def classify_orbit(states: np.ndarray, omega: np.ndarray, max_period: int,
 
 
 def simulate_point(scene: Scene, transient_periods: int, record_periods: int, max_period: int,
-                   tolerance: float, state=None, stability: bool = False) -> dict:
+                   tolerance: float, state=None, stability: bool = False, model=None) -> dict:
     """Simulate one sweep point and reduce it to stroboscopic samples and per-period data.
 
     ``state`` = (eta, deta) over the scene's modes starts the run there (continuation),
     else the scene's initial state; ``stability`` adds the Floquet multipliers and the
     largest Lyapunov exponent (``point_stability``).  Returns the per-point arrays of a sweep (without
     ``pid``, ``message`` and ``wall_time``); ``carry`` is the state for the next point.
+    ``model``: the scene's Model when the caller has it (else built here).
     """
-    model = prepare(scene)
+    model = prepare(scene) if model is None else model
     n = scene.beam.modes
     omega = scene.forcing.omega
     period = 2.0 * math.pi / omega
@@ -225,6 +226,19 @@ def _failed_point(n_modes: int, rec: int, status: int, state, stability: bool) -
                 eta_final=nan_m, eta_dot_final=nan_m, carry=state)
 
 
+def unfinished_points(spec: BifurcationSpec, n_modes: int, count: int) -> dict:
+    """The arrays of ``count`` points not run yet (status ``not_run``), as ``compute_points``
+    returns them: what a streamed file holds for a point until it is written."""
+    row = _failed_point(n_modes, spec.record_periods, NOT_RUN, None, spec.stability)
+    row.pop("carry")
+    row.update(wall_time=math.nan, pid=-1, message="", carry_valid=False,
+               carry_eta=np.zeros(n_modes), carry_deta=np.zeros(n_modes))
+    for key in MULTIPLIER_KEYS:
+        if key in row:
+            row[key] = _pad(row[key], 2 * n_modes)
+    return _stack([row] * count)
+
+
 def _pad(vector, n, fill=np.nan):
     out = np.full(n, fill)
     v = np.asarray(vector, dtype=np.float64)[:n]
@@ -239,6 +253,7 @@ def compute_points(spec: BifurcationSpec, n_modes: int, pieces) -> dict:
     rec = spec.record_periods
     nm = n_modes
     rows = []
+    models = PointModels()
     for ids, chained, start in pieces:
         state = start
         for pid in ids:
@@ -248,7 +263,8 @@ def compute_points(spec: BifurcationSpec, n_modes: int, pieces) -> dict:
             try:
                 scene = point_scene(spec, pid)
                 out = simulate_point(scene, spec.transient_periods, rec, spec.max_period,
-                                     spec.tolerance, state=given, stability=spec.stability)
+                                     spec.tolerance, state=given, stability=spec.stability,
+                                     model=models.get(scene))
             except Exception as exc:  # one bad point never stops the sweep
                 out = _failed_point(point_modes(spec, pid), rec, ERROR, given, spec.stability)
                 message = f"{type(exc).__name__}: {exc}"
