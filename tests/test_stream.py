@@ -251,3 +251,46 @@ def test_a_finished_file_is_replaced_by_a_new_run(tmp_path):
     run_sweep(spec, output=path).close()
     with run_sweep(spec_of(GRID.replace("num = 7", "num = 4")), output=path) as again:
         assert again.sizes["omega"] == 4
+
+
+# --------------------------------------------------------------------------- batched runs
+
+
+BATCH_SCENES = [
+    {"beam": {"modes": 4, "damping": 0.02}, "obstacle": {"restitution": 0.8},
+     "forcing": {"amplitude": 72.0, "omega": 12.0}},
+    {"beam": {"modes": 3}, "obstacle": {"x": 0.3, "law": "collocation", "points": [0.6, 0.8],
+                                        "restitution": 0.7},
+     "forcing": {"amplitude": 40.0, "x": 0.4, "omega": 8.0}},
+    {"beam": {"modes": 2, "damping": 0.01}, "obstacle": {"law": "penalty", "stiffness": 1e6},
+     "forcing": {"amplitude": 72.0, "omega": 9.0}},
+    {"beam": {"modes": 2}, "obstacle": {"restitution": 0.5},        # sticks every period
+     "forcing": {"amplitude": 200.0, "omega": 1.0}},
+]
+
+
+@pytest.mark.parametrize("index", range(len(BATCH_SCENES)))
+def test_a_batched_run_is_the_engines_run(index):
+    """The sweep's fast path (constants built once, buffers reused; past 256 recorded impacts it
+    hands the run to the general path) gives the engine's result bit for bit."""
+    from vibroimpact.engine import run
+    from vibroimpact.engine.closed_form import BATCH_IMPACT_CAPACITY, BatchRunner
+
+    scene = sc.scene_from_dict(BATCH_SCENES[index])
+    period = 2 * math.pi / scene.forcing.omega
+    runner = BatchRunner(scene)
+    models = PointModels()
+    for periods, record in ((12, 4), (400, 0)):        # the second records > 256 impacts
+        for omega in (scene.forcing.omega, 1.05 * scene.forcing.omega):
+            point = sc.with_value(scene, "forcing.omega", omega)
+            model = models.get(point)
+            period = 2 * math.pi / omega
+            times = np.arange(record, periods) * period
+            got = runner.run(model, periods * period, record * period, times)
+            want = run(model, point, periods * period, t_record=record * period,
+                       sample_times=times, energy_audit=False)
+            for f in dataclasses.fields(want):
+                a, b = getattr(got, f.name), getattr(want, f.name)
+                assert np.array_equal(a, b, equal_nan=True), (f.name, a, b)
+            if record == 0 and index == 0:
+                assert got.impacts.shape[0] > BATCH_IMPACT_CAPACITY

@@ -286,14 +286,15 @@ def test_unsettled_point_has_no_period():
 
 def test_failing_point_is_isolated(monkeypatch, small_spec, small_ds):
     bad_omega = small_spec.axes[0].values[3]
-    real = sw.simulate_point
+    real = points._reduce_point
 
-    def flaky(scene, *args, **kwargs):
+    def flaky(rows, r, scene, *args):
         if scene.forcing.omega == bad_omega:
+            rows["strobe"][r] = 1.0              # half written when it raised
             raise RuntimeError("boom at this point")
-        return real(scene, *args, **kwargs)
+        return real(rows, r, scene, *args)
 
-    monkeypatch.setattr(points, "simulate_point", flaky)
+    monkeypatch.setattr(points, "_reduce_point", flaky)
     ds = run_sweep(small_spec, jobs=1)
     assert int(ds.status[3]) == sw.ERROR
     assert "boom at this point" in str(ds.message.values[3])
@@ -304,16 +305,16 @@ def test_failing_point_is_isolated(monkeypatch, small_spec, small_ds):
 
 
 def test_nan_point_is_recorded_as_nonfinite(monkeypatch, small_spec):
-    real = points.run_model
+    real = points._run
     target = small_spec.axes[0].values[1]
 
-    def poisoned(model, scene, *args, **kwargs):
-        res = real(model, scene, *args, **kwargs)
+    def poisoned(model, scene, *args):
+        res = real(model, scene, *args)
         if scene.forcing.omega == target:
             res.samples[2:] = np.nan
         return res
 
-    monkeypatch.setattr(points, "run_model", poisoned)
+    monkeypatch.setattr(points, "_run", poisoned)
     ds = run_sweep(small_spec, jobs=1)
     assert str(ds.status.attrs["flag_meanings"].split()[list(ds.status.attrs["flag_values"]).index(int(ds.status[1]))]) == "nonfinite"
     assert int(ds.orbit_period[1]) == 0

@@ -7,6 +7,7 @@ This is the one place that turns a Model into the driver's named constants
 
 from __future__ import annotations
 
+import math
 from functools import lru_cache
 
 import numpy as np
@@ -14,9 +15,14 @@ import numpy as np
 from ..kernels.exact import run_exact
 from ..kernels.exact_state import Law, Limits, Output, Quadrature, Stop, Tolerances
 from ..kernels.flight import Modes
+from ..kernels.records import (COUNTER_DEFAULTS, ENERGY_DAMPED, ENERGY_LOST, ENERGY_STORED,
+                               GRAZE_ITERATIONS, GRAZING_MARGIN, IMPACTS, MIN_IMPACT_VELOCITY, N_IMPACT_FIELDS,
+                               N_STICK_FIELDS, RECORDED, ROOT_ITERATIONS, SAMPLES, STEPS, STICKS,
+                               T_REACHED, WORK_FORCE)
+from ..kernels.status import CAPACITY
 from ..kernels.stick import PackedSystem
 from ..scene import Scene
-from .drive import RunResult, drive
+from .drive import INITIAL_IMPACT_CAPACITY, RunResult, drive
 from .model import Model
 
 GAUSS_LEGENDRE_MAX_NODES = 48
@@ -85,3 +91,73 @@ def run_closed_form(model: Model, scene: Scene, t_end: float, *, eta=None, deta=
 
     return drive(model, scene, call, eta=eta, deta=deta, t_start=t_start,
                  sample_times=sample_times, max_impacts=max_impacts, audit=audit)
+
+
+BATCH_IMPACT_CAPACITY = INITIAL_IMPACT_CAPACITY
+"""The batch's impact buffer: ``drive``'s first one, so that a run that fills it, done again
+by ``drive``, stops and resumes where ``engine.run`` does: bit for bit the same result."""
+
+
+class BatchRunner:
+    """Runs of Models that share everything but the forcing frequency, one after another
+    (a sweep's points): the driver's constants are built once per Model and its buffers
+    reused, so a short run costs the kernel and a few microseconds, not a ``drive`` call.
+
+    Energy audit off, samples at the given times, impacts before ``t_record`` counted, not
+    recorded.  A run that fills the impact buffer is done again through ``run_closed_form``,
+    so every result is ``engine.run``'s, bit for bit."""
+
+    def __init__(self, scene: Scene):
+        self._scene = scene
+        self._solver = scene.solver
+        self._model = None
+        capacity = max(1, min(BATCH_IMPACT_CAPACITY, scene.solver.max_impacts))
+        self._impacts = np.empty((capacity, N_IMPACT_FIELDS))
+        self._sticks = np.empty((capacity, N_STICK_FIELDS))
+        self._counters = np.array(COUNTER_DEFAULTS)
+
+    def _constants(self, model: Model):
+        if self._model is None or model.stick is not self._model.stick or not (
+                model.modal_force is self._model.modal_force):
+            self._tuples = driver_constants(model, self._scene, False)
+            self._model = model
+        modes = self._tuples[0]
+        if modes.forcing_omega != model.forcing_omega:
+            modes = modes._replace(forcing_omega=float(model.forcing_omega))
+        return (modes,) + self._tuples[1:]
+
+    def run(self, model: Model, t_end: float, t_record: float, sample_times: np.ndarray,
+            eta=None, deta=None) -> RunResult:
+        """One run from (eta, deta) (full-mode arrays; the Model's own state if None) at 0."""
+        act = model.active
+        e = np.ascontiguousarray((model.eta0 if eta is None else eta)[act], dtype=np.float64)
+        d = np.ascontiguousarray((model.deta0 if deta is None else deta)[act], dtype=np.float64)
+        samples = np.full((sample_times.size, 2 * act.size), np.nan)
+        counters = self._counters
+        counters[:] = COUNTER_DEFAULTS
+        limits = Limits(t_start=0.0, t_end=float(t_end), t_record=float(t_record),
+                        max_impacts=int(self._solver.max_impacts),
+                        max_steps=int(self._solver.max_steps))
+        out = Output(sample_times=sample_times, samples=samples, impacts=self._impacts,
+                     sticks=self._sticks, counters=counters)
+        code = run_exact(*self._constants(model), limits, out, e, d)
+        if code == CAPACITY:
+            return run_closed_form(model, self._scene, t_end, eta=eta, deta=deta,
+                                   t_record=t_record, sample_times=sample_times,
+                                   energy_audit=False)
+        eta_full = np.zeros(model.n_modes)
+        deta_full = np.zeros(model.n_modes)
+        eta_full[act] = e
+        deta_full[act] = d
+        c = counters
+        return RunResult(
+            status=int(code), t_reached=float(c[T_REACHED]),
+            impacts=self._impacts[: int(c[RECORDED])].copy(), impacts_total=int(c[IMPACTS]),
+            sticks=self._sticks[: int(c[STICKS])].copy(), samples=samples[: int(c[SAMPLES])],
+            eta=eta_full, deta=deta_full, steps=int(c[STEPS]),
+            root_iterations=int(c[ROOT_ITERATIONS]), graze_iterations=int(c[GRAZE_ITERATIONS]),
+            min_impact_velocity=float(c[MIN_IMPACT_VELOCITY]),
+            grazing_margin=float(c[GRAZING_MARGIN]), energy_lost=float(c[ENERGY_LOST]),
+            work_force=float(c[WORK_FORCE]) if not (model.forced or model.damped) else math.nan,
+            energy_damped=math.nan if model.damped else float(c[ENERGY_DAMPED]),
+            energy_stored=float(c[ENERGY_STORED]))

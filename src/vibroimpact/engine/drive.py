@@ -51,6 +51,9 @@ class RunResult:
 SUMMED_COUNTERS = ("impacts", "steps", "rejected_steps", "root_iterations", "graze_iterations",
                    "energy_lost", "work_force", "energy_damped")
 """Kernel counters that add up over the resumed calls of one run."""
+_SUMMED = np.array([rec.COUNTER_NAMES.index(name) for name in SUMMED_COUNTERS])
+_DEFAULTS = np.array(rec.COUNTER_DEFAULTS)
+_NO_SAMPLES = np.zeros(0)
 
 
 def drive(model: Model, scene: Scene, call, *, eta=None, deta=None, t_start=0.0,
@@ -66,14 +69,13 @@ def drive(model: Model, scene: Scene, call, *, eta=None, deta=None, t_start=0.0,
     act = model.active
     e = np.ascontiguousarray((model.eta0 if eta is None else eta)[act], dtype=np.float64)
     d = np.ascontiguousarray((model.deta0 if deta is None else deta)[act], dtype=np.float64)
-    times = (np.zeros(0) if sample_times is None
+    times = (_NO_SAMPLES if sample_times is None
              else np.ascontiguousarray(sample_times, dtype=np.float64))
     samples = np.full((times.size, 2 * act.size), np.nan)
     max_impacts = solver.max_impacts if max_impacts is None else int(max_impacts)
-    chunks, stick_chunks = [], []
-    defaults = np.array(rec.COUNTER_DEFAULTS)
-    counters = defaults.copy()
-    totals = dict.fromkeys(SUMMED_COUNTERS, 0.0)
+    impacts, sticks = [], []
+    counters = _DEFAULTS.copy()
+    totals = np.zeros(_SUMMED.size)
     k = 0
     min_v = margin = math.inf
     t = float(t_start)
@@ -81,19 +83,17 @@ def drive(model: Model, scene: Scene, call, *, eta=None, deta=None, t_start=0.0,
     while True:
         buf = np.empty((capacity, rec.N_IMPACT_FIELDS))
         stick_buf = np.empty((capacity, rec.N_STICK_FIELDS))
-        counters[:] = defaults
+        counters[:] = _DEFAULTS
         code = call(e, d, t, times[k:], samples[k:], buf, stick_buf,
-                    max_impacts - int(totals["impacts"]),
-                    solver.max_steps - int(totals["steps"] + totals["rejected_steps"]), counters)
-        c = dict(zip(rec.COUNTER_NAMES, counters))
-        chunks.append(buf[: int(c["recorded"])].copy())
-        stick_chunks.append(stick_buf[: int(c["sticks"])].copy())
-        for key in SUMMED_COUNTERS:
-            totals[key] += c[key]
-        k += int(c["samples"])
-        min_v = min(min_v, c["min_impact_velocity"])
-        margin = min(margin, c["grazing_margin"])
-        t = c["t_reached"]
+                    max_impacts - int(totals[0]),
+                    solver.max_steps - int(totals[1] + totals[2]), counters)
+        impacts.append(buf[: int(counters[rec.RECORDED])].copy())
+        sticks.append(stick_buf[: int(counters[rec.STICKS])].copy())
+        totals += counters[_SUMMED]
+        k += int(counters[rec.SAMPLES])
+        min_v = min(min_v, counters[rec.MIN_IMPACT_VELOCITY])
+        margin = min(margin, counters[rec.GRAZING_MARGIN])
+        t = float(counters[rec.T_REACHED])
         if code != st.CAPACITY:
             break
         capacity = min(4 * capacity, 1 << 24)
@@ -101,15 +101,22 @@ def drive(model: Model, scene: Scene, call, *, eta=None, deta=None, t_start=0.0,
     deta_full = np.zeros(model.n_modes)
     eta_full[act] = e
     deta_full[act] = d
+    c = dict(zip(SUMMED_COUNTERS, totals.tolist()))
     return RunResult(
-        status=int(code), t_reached=t, impacts=np.concatenate(chunks, axis=0),
-        impacts_total=int(totals["impacts"]), sticks=np.concatenate(stick_chunks, axis=0),
-        samples=samples[:k], eta=eta_full, deta=deta_full, steps=int(totals["steps"]),
-        root_iterations=int(totals["root_iterations"]),
-        graze_iterations=int(totals["graze_iterations"]),
-        min_impact_velocity=min_v, grazing_margin=margin, energy_lost=totals["energy_lost"],
-        work_force=(totals["work_force"] if audit or not (model.forced or model.damped)
+        status=int(code), t_reached=t, impacts=_joined(impacts), impacts_total=int(c["impacts"]),
+        sticks=_joined(sticks), samples=samples[:k], eta=eta_full, deta=deta_full,
+        steps=int(c["steps"]), root_iterations=int(c["root_iterations"]),
+        graze_iterations=int(c["graze_iterations"]),
+        min_impact_velocity=float(min_v), grazing_margin=float(margin),
+        energy_lost=c["energy_lost"],
+        work_force=(c["work_force"] if audit or not (model.forced or model.damped)
                     else math.nan),
-        energy_damped=totals["energy_damped"] if audit or not model.damped else math.nan,
-        rejected_steps=int(totals["rejected_steps"]), energy_stored=c["energy_stored"],
+        energy_damped=c["energy_damped"] if audit or not model.damped else math.nan,
+        rejected_steps=int(c["rejected_steps"]),
+        energy_stored=float(counters[rec.ENERGY_STORED]),
     )
+
+
+def _joined(parts: list) -> np.ndarray:
+    """The rows of the resumed calls in one array."""
+    return parts[0] if len(parts) == 1 else np.concatenate(parts, axis=0)

@@ -5,16 +5,19 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..engine import PointModels, compile_kernels, prepare
 from ..engine import run as run_model
 from ..engine import stability as stab
+from ..engine.closed_form import BatchRunner
 from ..kernels import status as st
 from ..kernels.records import IMPACT_COLUMNS
-from ..scene import Scene
-from .bifurcation import BifurcationSpec, point_modes, point_scene
+from ..kernels.strobe import impacts_per_period, orbit_period
+from ..scene import EXACT_METHODS, Scene
+from .bifurcation import BifurcationSpec, point_scene
 from .spec import ERROR, NOT_RUN
 
 IMPACT_TIME = IMPACT_COLUMNS["impact_time"]
@@ -36,94 +39,121 @@ def classify_orbit(states: np.ndarray, omega: np.ndarray, max_period: int,
     ||(omega eta, eta')|| (sqrt(2E)), relative to the largest norm in the window:
     p qualifies if max_k ||x_{k+p} - x_k|| <= tolerance * max_k ||x_k||.  The orbit must be seen
     at least twice in the window.  Returns 0 if no p qualifies or a sample is not finite.
+    (Compiled: ``kernels.strobe.orbit_period``.)
     """
-    states = np.asarray(states, dtype=np.float64)
-    m = states.shape[0]
-    n = omega.shape[0]
-    if m < 2 or not np.all(np.isfinite(states)):
-        return 0
-    x = np.concatenate([states[:, :n] * omega, states[:, n:2 * n]], axis=1)
-    scale = float(np.max(np.sqrt(np.sum(x * x, axis=1))))
-    limit = tolerance * scale
-    top = min(max_period, m // 2)
-    if top < 1:
-        return 0
-    # cheap filter: the last sample must match the one p periods earlier
-    last = np.sqrt(np.sum((x[-1] - x[-1 - np.arange(1, top + 1)]) ** 2, axis=1))
-    for p in np.flatnonzero(last <= limit) + 1:
-        p = int(p)
-        diff = x[p:] - x[:-p]
-        if float(np.max(np.sqrt(np.sum(diff * diff, axis=1)))) <= limit:
-            return p
-    return 0
+    states = np.ascontiguousarray(states, dtype=np.float64)
+    omega = np.ascontiguousarray(omega, dtype=np.float64)
+    if states.ndim != 2 or states.shape[1] != 2 * omega.shape[0]:
+        raise ValueError(f"states: shape {states.shape}, expected (k, {2 * omega.shape[0]})")
+    return int(orbit_period(states, omega, int(max_period), float(tolerance)))
 
 
 def simulate_point(scene: Scene, transient_periods: int, record_periods: int, max_period: int,
-                   tolerance: float, state=None, stability: bool = False, model=None) -> dict:
+                   tolerance: float, state=None, stability: bool = False) -> dict:
     """Simulate one sweep point and reduce it to stroboscopic samples and per-period data.
 
     ``state`` = (eta, deta) over the scene's modes starts the run there (continuation),
     else the scene's initial state; ``stability`` adds the Floquet multipliers and the
-    largest Lyapunov exponent (``point_stability``).  Returns the per-point arrays of a sweep (without
-    ``pid``, ``message`` and ``wall_time``); ``carry`` is the state for the next point.
-    ``model``: the scene's Model when the caller has it (else built here).
+    largest Lyapunov exponent (``point_stability``).  Returns the per-point arrays of a sweep
+    (without ``pid``, ``message`` and ``wall_time``); ``carry`` is the state for the next point.
     """
-    model = prepare(scene) if model is None else model
+    settings = _Settings(transient_periods, record_periods, max_period, tolerance, stability)
     n = scene.beam.modes
-    omega = scene.forcing.omega
-    period = 2.0 * math.pi / omega
-    tr, rec = transient_periods, record_periods
-    times = strobe_times(omega, tr, rec)
-    t_end = (tr + rec) * period
+    rows = _blank_rows(settings, n, 1)
+    carry = _reduce_point(rows, 0, scene, prepare(scene), settings, state, None)
+    out = {key: values[0] for key, values in rows.items() if key not in _CHUNK_KEYS}
+    for key in ("status", "orbit_period", "orbit_impacts", "impacts_total"):
+        out[key] = int(out[key])
+    if stability:
+        out["stable"], out["lyapunov_method"] = int(out["stable"]), int(out["lyapunov_method"])
+        out["stability_message"] = str(out["stability_message"])
+    out["carry"] = carry
+    return out
+
+
+_CHUNK_KEYS = ("pid", "message", "wall_time", "carry_valid", "carry_eta", "carry_deta")
+"""What a chunk adds to a point's own arrays."""
+
+
+@dataclass(frozen=True)
+class _Settings:
+    """A bifurcation sweep's sampling settings, as a point needs them."""
+
+    transient_periods: int
+    record_periods: int
+    max_period: int
+    tolerance: float
+    stability: bool
+
+
+def _reduce_point(rows: dict, r: int, scene: Scene, model, settings: _Settings, state,
+                  runners: dict | None):
+    """Run one point and write its arrays into row ``r`` of ``rows`` (modal vectors padded);
+    return the state it hands on (None: the next point starts from its own scene's)."""
+    n = scene.beam.modes
+    period = 2.0 * math.pi / scene.forcing.omega
+    tr, rec = settings.transient_periods, settings.record_periods
+    times = np.arange(tr, tr + rec) * period
     eta = deta = None
     if state is not None:
         eta, deta = _fit(state[0], n), _fit(state[1], n)
         model = _model_for_state(model, scene, eta, deta)
-    res = run_model(model, scene, t_end, eta=eta, deta=deta, t_record=tr * period,
-                    sample_times=times, energy_audit=False)
+    res = _run(model, scene, (tr + rec) * period, tr * period, times, eta, deta, runners)
     act = model.active
     na = act.size
-    k = res.samples.shape[0]
+    samples = res.samples
+    k = samples.shape[0]
     status = res.status
-    strobe = np.full((rec, 2), np.nan)
     if k:
-        strobe[:k, 0] = res.samples[:, :na] @ model.phi_impact
-        strobe[:k, 1] = res.samples[:, na:] @ model.phi_impact
-    if status == st.OK and not (np.all(np.isfinite(res.samples)) and np.all(np.isfinite(res.eta))
-                                and np.all(np.isfinite(res.deta)) and k == rec):
+        rows["strobe"][r, :k, 0] = samples[:, :na] @ model.phi_impact
+        rows["strobe"][r, :k, 1] = samples[:, na:] @ model.phi_impact
+    if status == st.OK and not (k == rec and _all_finite(samples, res.eta, res.deta)):
         status = st.NONFINITE
     # a period counts only if the run got through it
     complete = rec if status == st.OK else max(0, min(rec, int(math.floor(res.t_reached / period + 1e-9)) - tr))
-    impacts, vmax = _impacts_per_period(res.impacts, period, tr, rec, complete)
-    p = classify_orbit(res.samples, model.omega, max_period, tolerance) if status == st.OK else 0
-    orbit_impacts = int(np.sum(impacts[rec - p:])) if p else -1
-    eta_last = np.full(n, np.nan)
-    deta_last = np.full(n, np.nan)
+    impacts = rows["impacts"][r]
+    impacts_per_period(res.impacts[:, IMPACT_TIME], res.impacts[:, VELOCITY_BEFORE], period, tr,
+                       complete, impacts, rows["max_impact_velocity"][r])
+    p = int(orbit_period(samples, model.omega, settings.max_period, settings.tolerance)
+            if status == st.OK else 0)
+    rows["status"][r] = status
+    rows["orbit_period"][r] = p
+    rows["orbit_impacts"][r] = int(impacts[rec - p:].sum()) if p else -1
+    rows["periods_reached"][r] = res.t_reached / period
+    rows["impacts_total"][r] = res.impacts_total
     if k == rec:
-        eta_last[:] = 0.0
-        deta_last[:] = 0.0
-        eta_last[act] = res.samples[-1, :na]
-        deta_last[act] = res.samples[-1, na:]
+        for key, half in (("eta_last", samples[-1, :na]), ("eta_dot_last", samples[-1, na:])):
+            rows[key][r, :n] = 0.0
+            rows[key][r, act] = half
+    rows["eta_final"][r, :n] = res.eta
+    rows["eta_dot_final"][r, :n] = res.deta
+    if settings.stability:
+        found = point_stability(model, scene, res, p, tr, rec, status)
+        for key, value in found.items():
+            if key in MULTIPLIER_KEYS:
+                rows[key][r, :value.shape[0]] = value
+            else:
+                rows[key][r] = value
     # the state handed to the next point of a continuation chain (forcing phase zero)
     if status == st.OK:
-        carry = (res.eta.copy(), res.deta.copy())
-    elif k and np.all(np.isfinite(res.samples[k - 1])):
+        return res.eta, res.deta
+    if k and np.all(np.isfinite(samples[k - 1])):
         ce, cd = np.zeros(n), np.zeros(n)
-        ce[act] = res.samples[k - 1, :na]
-        cd[act] = res.samples[k - 1, na:]
-        carry = (ce, cd)
-    else:
-        carry = (eta, deta) if state is not None else None
-    out = dict(
-        status=int(status), strobe=strobe, impacts=impacts, max_impact_velocity=vmax,
-        orbit_period=int(p), orbit_impacts=orbit_impacts,
-        periods_reached=res.t_reached / period, impacts_total=int(res.impacts_total),
-        eta_last=eta_last, eta_dot_last=deta_last, eta_final=res.eta.copy(),
-        eta_dot_final=res.deta.copy(), carry=carry,
-    )
-    if stability:
-        out.update(point_stability(model, scene, res, int(p), tr, rec, status))
-    return out
+        ce[act] = samples[k - 1, :na]
+        cd[act] = samples[k - 1, na:]
+        return ce, cd
+    return (eta, deta) if state is not None else None
+
+
+def _run(model, scene: Scene, t_end: float, t_record: float, times, eta, deta, runners):
+    """The point's run: through the chunk's ``BatchRunner`` for the closed-form methods."""
+    if runners is None or scene.solver.method not in EXACT_METHODS:
+        return run_model(model, scene, t_end, eta=eta, deta=deta, t_record=t_record,
+                         sample_times=times, energy_audit=False)
+    runner = runners.get(scene.solver)
+    if runner is None:
+        runner = runners[scene.solver] = BatchRunner(scene)
+    return runner.run(model, t_end, t_record, times, eta=eta, deta=deta)
 
 
 STABLE_FLAGS = {-1: "unknown", 0: "unstable", 1: "stable"}
@@ -169,24 +199,11 @@ def point_stability(model, scene: Scene, res, p: int, tr: int, rec: int, status:
                 lyapunov_max=lyap, lyapunov_method=method, stability_message=reason)
 
 
-def _impacts_per_period(records: np.ndarray, period: float, tr: int, rec: int, complete: int):
-    """Impact count and largest pre-impact velocity in each of the first ``complete``
-    recorded forcing periods (NaN beyond them, and NaN velocity in a period without impact)."""
-    impacts = np.full(rec, np.nan)
-    vmax = np.full(rec, np.nan)
-    if complete:
-        t_imp = records[:, IMPACT_TIME]
-        idx = np.floor(t_imp / period).astype(np.int64) - tr
-        idx = np.clip(idx, 0, rec - 1)
-        keep = idx < complete
-        idx, v = idx[keep], records[keep, VELOCITY_BEFORE]
-        counts = np.bincount(idx, minlength=rec)[:complete]
-        impacts[:complete] = counts
-        best = np.full(rec, -np.inf)
-        np.maximum.at(best, idx, v)
-        best = best[:complete]
-        vmax[:complete] = np.where(counts > 0, best, np.nan)
-    return impacts, vmax
+def _all_finite(*arrays) -> bool:
+    """Every value finite (a finite sum settles it at once; else look element by element)."""
+    if math.isfinite(sum(float(a.sum()) for a in arrays)):
+        return True
+    return all(bool(np.all(np.isfinite(a))) for a in arrays)
 
 
 def _fit(vector: np.ndarray, n: int) -> np.ndarray:
@@ -212,90 +229,93 @@ def _model_for_state(model, scene: Scene, eta: np.ndarray, deta: np.ndarray):
     return prepare(scene, reduce=False)
 
 
-def _failed_point(n_modes: int, rec: int, status: int, state, stability: bool) -> dict:
-    nan_m = np.full(n_modes, np.nan)
-    extra = {}
-    if stability:
-        nan_2m = np.full(2 * n_modes, np.nan)
-        extra = dict(multiplier_abs=nan_2m, multiplier_arg=nan_2m, max_multiplier=math.nan,
-                     stable=-1, uncoupled_multiplier_abs=nan_2m, uncoupled_multiplier_arg=nan_2m,
-                     lyapunov_max=math.nan, lyapunov_method=0, stability_message="")
-    return extra | dict(status=int(status), strobe=np.full((rec, 2), np.nan), impacts=np.full(rec, np.nan),
-                max_impact_velocity=np.full(rec, np.nan), orbit_period=0, orbit_impacts=-1,
-                periods_reached=0.0, impacts_total=0, eta_last=nan_m, eta_dot_last=nan_m,
-                eta_final=nan_m, eta_dot_final=nan_m, carry=state)
+def _blank_rows(settings: _Settings, n_modes: int, count: int, status: int = NOT_RUN) -> dict:
+    """The arrays of ``count`` points at the values of a point not run (or, with another
+    ``status``, of a point that failed): NaN samples, no orbit; strings as objects."""
+    rec = settings.record_periods
+    rows = dict(
+        status=np.full(count, status, dtype=np.int64), strobe=np.full((count, rec, 2), np.nan),
+        impacts=np.full((count, rec), np.nan), max_impact_velocity=np.full((count, rec), np.nan),
+        orbit_period=np.zeros(count, dtype=np.int64),
+        orbit_impacts=np.full(count, -1, dtype=np.int64), periods_reached=np.zeros(count),
+        impacts_total=np.zeros(count, dtype=np.int64),
+        **{key: np.full((count, n_modes), np.nan) for key in
+           ("eta_last", "eta_dot_last", "eta_final", "eta_dot_final")})
+    if settings.stability:
+        rows.update({key: np.full((count, 2 * n_modes), np.nan) for key in MULTIPLIER_KEYS})
+        rows.update(max_multiplier=np.full(count, np.nan), stable=np.full(count, -1),
+                    lyapunov_max=np.full(count, np.nan), lyapunov_method=np.zeros(count, dtype=np.int64),
+                    stability_message=np.full(count, "", dtype=object))
+    rows.update(wall_time=np.full(count, np.nan), pid=np.full(count, -1, dtype=np.int64),
+                message=np.full(count, "", dtype=object), carry_valid=np.zeros(count, dtype=bool),
+                carry_eta=np.zeros((count, n_modes)), carry_deta=np.zeros((count, n_modes)))
+    return rows
+
+
+def _settings(spec: BifurcationSpec) -> _Settings:
+    return _Settings(spec.transient_periods, spec.record_periods, spec.max_period,
+                     spec.tolerance, spec.stability)
 
 
 def unfinished_points(spec: BifurcationSpec, n_modes: int, count: int) -> dict:
     """The arrays of ``count`` points not run yet (status ``not_run``), as ``compute_points``
     returns them: what a streamed file holds for a point until it is written."""
-    row = _failed_point(n_modes, spec.record_periods, NOT_RUN, None, spec.stability)
-    row.pop("carry")
-    row.update(wall_time=math.nan, pid=-1, message="", carry_valid=False,
-               carry_eta=np.zeros(n_modes), carry_deta=np.zeros(n_modes))
-    for key in MULTIPLIER_KEYS:
-        if key in row:
-            row[key] = _pad(row[key], 2 * n_modes)
-    return _stack([row] * count)
+    return _finished(_blank_rows(_settings(spec), n_modes, count))
 
 
-def _pad(vector, n, fill=np.nan):
-    out = np.full(n, fill)
-    v = np.asarray(vector, dtype=np.float64)[:n]
-    out[: v.shape[0]] = v
-    return out
+def _finished(rows: dict) -> dict:
+    """Strings as numpy string arrays (what checkpoints store)."""
+    for key in ("message", "stability_message"):
+        if key in rows:
+            rows[key] = np.array(rows[key].tolist(), dtype=str)
+    return rows
 
 
 def compute_points(spec: BifurcationSpec, n_modes: int, pieces) -> dict:
-    """Run the pieces of one chunk: ((point ids, chained?, start state), ...) -> stacked
-    per-point arrays, modal vectors padded to ``n_modes``.  A point that raises gets status
+    """Run the pieces of one chunk: ((point ids, chained?, start state), ...) -> per-point
+    arrays, modal vectors padded to ``n_modes``.  One Model per distinct model and one
+    ``BatchRunner`` per solver table serve the whole chunk.  A point that raises gets status
     ``error`` and the chunk goes on."""
-    rec = spec.record_periods
-    nm = n_modes
-    rows = []
+    settings = _settings(spec)
+    count = sum(len(p[0]) for p in pieces)
+    rows = _blank_rows(settings, n_modes, count)
     models = PointModels()
+    runners = {}
+    r = 0
     for ids, chained, start in pieces:
         state = start
         for pid in ids:
             t0 = time.perf_counter()
-            message = ""
             given = state if chained else None
             try:
                 scene = point_scene(spec, pid)
-                out = simulate_point(scene, spec.transient_periods, rec, spec.max_period,
-                                     spec.tolerance, state=given, stability=spec.stability,
-                                     model=models.get(scene))
+                state = _reduce_point(rows, r, scene, models.get(scene), settings, given,
+                                      runners)
+                if rows["status"][r] != st.OK:
+                    rows["message"][r] = st.MESSAGES.get(int(rows["status"][r]), "")
             except Exception as exc:  # one bad point never stops the sweep
-                out = _failed_point(point_modes(spec, pid), rec, ERROR, given, spec.stability)
-                message = f"{type(exc).__name__}: {exc}"
-            if out["status"] != st.OK and not message:
-                message = st.MESSAGES.get(out["status"], "")
-            out["wall_time"] = time.perf_counter() - t0
-            out["pid"] = pid
-            out["message"] = message
-            state = out.pop("carry")
-            out["carry_valid"] = state is not None
-            out["carry_eta"] = _pad(state[0], nm, 0.0) if state is not None else np.zeros(nm)
-            out["carry_deta"] = _pad(state[1], nm, 0.0) if state is not None else np.zeros(nm)
-            for key in ("eta_last", "eta_dot_last", "eta_final", "eta_dot_final"):
-                out[key] = _pad(out[key], nm)
-            for key in MULTIPLIER_KEYS:
-                if key in out:
-                    out[key] = _pad(out[key], 2 * nm)
-            rows.append(out)
-    return _stack(rows)
+                _reset_row(rows, r, settings, n_modes)
+                rows["message"][r] = f"{type(exc).__name__}: {exc}"
+                state = given
+            rows["wall_time"][r] = time.perf_counter() - t0
+            rows["pid"][r] = pid
+            if state is not None:
+                rows["carry_valid"][r] = True
+                rows["carry_eta"][r, :min(n_modes, state[0].shape[0])] = state[0][:n_modes]
+                rows["carry_deta"][r, :min(n_modes, state[1].shape[0])] = state[1][:n_modes]
+            r += 1
+    return _finished(rows)
+
+
+def _reset_row(rows: dict, r: int, settings: _Settings, n_modes: int) -> None:
+    """Row ``r`` back to the values of a point that failed (status ``error``)."""
+    blank = _blank_rows(settings, n_modes, 1, ERROR)
+    for key, values in blank.items():
+        rows[key][r] = values[0]
 
 
 MULTIPLIER_KEYS = ("multiplier_abs", "multiplier_arg", "uncoupled_multiplier_abs",
                    "uncoupled_multiplier_arg")
-
-
-def _stack(rows: list[dict]) -> dict:
-    result = {}
-    for key in rows[0]:
-        values = [r[key] for r in rows]
-        result[key] = np.array(values, dtype=str) if key in ("message", "stability_message") else np.array(values)
-    return result
 
 
 def warm_kernels(spec: BifurcationSpec) -> None:
@@ -304,5 +324,9 @@ def warm_kernels(spec: BifurcationSpec) -> None:
     kernels too when the sweep computes stability."""
     scene = point_scene(spec, 0)
     compile_kernels(scene)
+    rows = np.zeros((1, len(IMPACT_COLUMNS)))
+    impacts_per_period(rows[:, IMPACT_TIME], rows[:, VELOCITY_BEFORE], 1.0, 0, 1, np.empty(1),
+                       np.empty(1))
+    classify_orbit(np.zeros((2, 2)), np.ones(1), 1, 1e-6)
     if spec.stability:
         stab.compile_kernels(prepare(scene), scene)
