@@ -18,6 +18,13 @@ OMEGA_1 = math.pi ** 2
 FREQUENCY_LABEL = r"forcing frequency $\Omega/\omega_1$"
 STROBE_LABEL = r"$w(x_i, t_n)$"
 IMPACT_VELOCITY = r"$v^-$"
+SCALE_UNITS = {
+    "length": "$L$", "displacement": "$d$", "time": "$T$", "frequency": "$1/T$",
+    "velocity": "$d/T$", "force": r"$EI\,d/L^3$", "stiffness": r"$EI/L^3$",
+    "contact_damping": "$T/d$", "impulse": r"$EI\,d\,T/L^3$", "energy": r"$EI\,d^2/L^3$",
+}
+"""The unit of each scale kind of :mod:`vibroimpact.quantities` in the dimensionless model
+(mathtext): a force F = 72 means 72 EI d / L^3."""
 SCENE_FIELDS = ("obstacle.law", "obstacle.restitution", "obstacle.stiffness", "obstacle.exponent",
                 "obstacle.contact_damping", "forcing.amplitude", "forcing.omega", "forcing.x",
                 "beam.damping", "beam.modes", "obstacle.x", "solver.t_end")
@@ -101,3 +108,12 @@ def axis_values(ds, dim: str, path: str):
     q = parameter(path)
     text = q.long_name if q.long_name == path else f"{q.long_name} {q.tex}"
     return x.astype(float), text, x.dtype.kind in "iu"
+
+
+def with_unit(label: str, path: str) -> str:
+    """An axis label with the model unit of the field: 'forcing amplitude $F$ [$EI\\,d/L^3$]';
+    dimensionless fields and the frequency ratio Ω/ω₁ unchanged."""
+    unit = SCALE_UNITS.get(parameter(path).scale)
+    if unit is None or path == "forcing.omega":
+        return label
+    return f"{label} [{unit}]"
