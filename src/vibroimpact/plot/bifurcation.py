@@ -218,8 +218,8 @@ def orbit_types(ds, top: int = TOP_ORBITS) -> OrbitTypes:
             labels.append(label)
             counts.append(int(mask.sum()))
     colours = _class_colours(labels)
-    return OrbitTypes(xr.DataArray(codes, dims=ds["orbit_period"].dims), tuple(labels),
-                      colours, np.array(counts))
+    coded = xr.DataArray(codes, dims=ds["orbit_period"].dims, coords=ds["orbit_period"].coords)
+    return OrbitTypes(coded, tuple(labels), colours, np.array(counts))
 
 
 def _placed(where, values):
