@@ -108,8 +108,9 @@ def main(argv=None):
            f"{'PDF':>7} {'PDF kB':>8}"
     print(head)
     for r in rows:
-        print(f"{r['grid']:<20} {r['points']:>8} {r['orbit_types_s']:>8.2f}s {r['figure_s']:>7.2f}s "
-              f"{r['png_s']:>6.2f}s {r['png_kB']:>8.0f} {r['pdf_s']:>6.2f}s {r['pdf_kB']:>8.0f}")
+        print(f"{r['grid']:<20} {r['points']:>8} {r['orbit_types_s']:>8.2f}s "
+              f"{r['figure_s']:>7.2f}s {r['png_s']:>6.2f}s {r['png_kB']:>8.0f} "
+              f"{r['pdf_s']:>6.2f}s {r['pdf_kB']:>8.0f}")
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps({"machine": platform.platform(), "cpus": os.cpu_count(),
                                           "repeats": args.repeats, "rows": rows}, indent=2) + "\n")

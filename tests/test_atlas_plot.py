@@ -243,7 +243,7 @@ def test_both_directions_are_two_panels_with_shares_over_both():
             np.testing.assert_array_equal(labels[np.asarray(mesh.get_array()).reshape(4, 4)],
                                           want.T)
         assert "1/1: 19 %" in legend_texts(fig)              # 6 of 32
-        assert "followed up (left) and down (right)" in caption
+        assert "followed up (left) and down (right) in Ω, each F a chain" in caption
     finally:
         close(fig)
 
@@ -286,9 +286,10 @@ omega = 9.869604401089358
 
 @pytest.fixture(scope="module")
 def real_sweep():
-    text = SCENE + (f'[sweep]\nparameter = "forcing.omega"\nvalues = [{0.7 * PI2!r}, {1.0 * PI2!r}, '
-                    f'{1.2 * PI2!r}, {2.0 * PI2!r}]\ncontinuation = "up"\n'
-                    'transient_periods = 300\nrecord_periods = 8\nmax_period = 4\n'
+    omega = ", ".join(repr(r * PI2) for r in (0.7, 1.0, 1.2, 2.0))
+    text = SCENE + (f'[sweep]\nparameter = "forcing.omega"\nvalues = [{omega}]\n'
+                    'continuation = "up"\ntransient_periods = 300\nrecord_periods = 8\n'
+                    'max_period = 4\n'
                     '[sweep.grid]\nparameter = "forcing.amplitude"\nvalues = [1.0, 20.0, 72.0]\n')
     return run_sweep(sweep_from_dict(tomllib.loads(text), text=text, source="a.toml"))
 
@@ -308,9 +309,10 @@ def test_real_sweep_classes_agree_with_its_labels_and_draw(tmp_path, real_sweep)
     # below it (between, the chain followed up keeps impacting below it: hysteresis).  After 300
     # periods the free vibration has decayed by exp(-zeta omega_1 t) < 1e-8: period 1 is found.
     omega, amplitude = np.meshgrid(ds.omega.values, ds.amplitude.values, indexing="ij")
+    w = [(j * math.pi) ** 2 for j in range(1, 5)]              # omega_j; phi_j(0.5)^2 below
     grazing = 1.0 / np.abs(sum(2.0 * math.sin(j * math.pi / 2) ** 2
-                               / ((j * math.pi) ** 4 - omega ** 2 + 0.04j * (j * math.pi) ** 2 * omega)
-                               for j in range(1, 5)))
+                               / (wj ** 2 - omega ** 2 + 2j * 0.02 * wj * omega)
+                               for j, wj in zip(range(1, 5), w)))
     outside = (omega <= PI2 * (1 + 1e-12)) | (omega >= 2.0 * PI2 * (1 - 1e-12))
     np.testing.assert_array_equal((got == FREE)[outside], (amplitude < grazing)[outside])
     assert (got == FREE).sum() >= 5 and (got != FREE).sum() >= 4

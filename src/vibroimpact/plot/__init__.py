@@ -11,8 +11,9 @@ left out) and saved with its caption beside it: ``<stem>.txt`` and the image's m
   period, and the largest impact velocity per period; with continuation ``both`` the ``up``
   (filled) and ``down`` (hollow, second hue) chains are overlaid; runs that stopped early are
   grey with a triangle at the top.  The stop w = 1 is drawn only within the data's range.
-- ``bifurcation`` on a 2-D grid: a map of ``orbit_period`` (grey: run stopped early), one panel
-  per direction.
+- ``bifurcation`` on a 2-D grid: an atlas of orbit types (:func:`.bifurcation.orbit_types`:
+  each p/n orbit, non-impacting, chaotic where ``lyapunov_max`` > 0, no period found, run
+  stopped early, not run) with each class's share of points, one panel per direction.
 - ``timing`` without a settings ladder: the paper's Fig. 13 (see :func:`.timing.fig13`).
 - ``timing`` with a ladder: a work-precision diagram (see :func:`.timing.work_precision`).
 - ``convergence``: :func:`plot_convergence`.

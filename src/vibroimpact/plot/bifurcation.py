@@ -201,7 +201,7 @@ def orbit_types(ds, top: int = TOP_ORBITS) -> OrbitTypes:
     if "impacts" in ds:
         recorded = ds["impacts"].transpose(*ds["orbit_period"].dims, ...).values
         free = (np.nansum(recorded, axis=-1) == 0) & np.isfinite(recorded).any(axis=-1)
-    impacting = periodic & (impacts > 0)
+    impacting = periodic & (impacts != 0)
     pair_labels, rank = _impacting_classes(period[impacting], impacts[impacting], top)
     no_period = NO_PERIOD if lyapunov is None else NO_PERIOD_LYAPUNOV
     classes = [(NON_IMPACTING, periodic & (impacts == 0))]
@@ -284,8 +284,9 @@ def bifurcation_2d(ds, plt):
     norm = BoundaryNorm(np.arange(len(types.labels) + 1) - 0.5, len(types.labels))
     x, xl, xint = axis_values(ds, d1, p1)
     y, yl, yint = axis_values(ds, d2, p2)
-    fig, axes = plt.subplots(1, len(directions), figsize=(WIDTH, 3.6 if len(directions) > 1 else 4.4),
-                             squeeze=False, layout="constrained", sharey=True)
+    height = 3.6 if len(directions) > 1 else 4.4
+    fig, axes = plt.subplots(1, len(directions), figsize=(WIDTH, height), squeeze=False,
+                             layout="constrained", sharey=True)
     for ax, direction in zip(axes[0], directions):
         codes = types.codes if direction is None else types.codes.sel(direction=direction)
         _draw_types(ax, x, y, codes.transpose(d2, d1).values, cmap, norm)
@@ -299,10 +300,11 @@ def bifurcation_2d(ds, plt):
     if yint:
         integer_ticks(axes[0][0].yaxis)
     total = int(types.counts.sum())
-    handles = [Patch(facecolor=c, edgecolor="0.4", linewidth=0.5, label=f"{lb}: {_share(n, total)}")
+    handles = [Patch(facecolor=c, edgecolor="0.4", linewidth=0.5,
+                     label=f"{lb}: {_share(n, total)}")
                for lb, c, n in zip(types.labels, types.colours, types.counts)]
-    fig.legend(handles=handles, loc="outside right center", title="orbit type p/n:\nshare of points",
-               alignment="left", handlelength=1.2)
+    fig.legend(handles=handles, loc="outside right center", alignment="left", handlelength=1.2,
+               title="orbit type p/n:\nshare of points")
     values = scene_values(ds)
     fig.suptitle("Orbit types of the forced beam, " + scene_title(values, omit=(p1, p2)))
     return fig, _caption_2d(ds, values, (p1, p2), types)
@@ -311,12 +313,10 @@ def bifurcation_2d(ds, plt):
 def _caption_2d(ds, values, paths, types):
     a = ds.attrs
     p1, p2 = (parameter(p) for p in paths)
-    follow = {"both": "followed up (left) and down (right) in the first parameter, each point "
-                      "starting from its neighbour's final state",
-              "up": "followed up in the first parameter, each point starting from its "
-                    "neighbour's final state",
-              "down": "followed down in the first parameter, each point starting from its "
-                      "neighbour's final state"}
+    chain = (f"in {p1.symbol}, each {p2.symbol} a chain of points each starting from its "
+             "neighbour's final state")
+    follow = {"both": f"followed up (left) and down (right) {chain}",
+              "up": f"followed up {chain}", "down": f"followed down {chain}"}
     how = follow.get(str(a.get("continuation", "none")),
                      "every point started from the scene's initial state")
     lyapunov = ("'chaotic': no period found and the largest Lyapunov exponent λ_max (per unit "
