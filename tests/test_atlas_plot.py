@@ -18,6 +18,7 @@ import xarray as xr
 pytest.importorskip("matplotlib")
 from matplotlib.collections import QuadMesh  # noqa: E402
 from matplotlib.image import AxesImage  # noqa: E402
+from matplotlib.text import Text  # noqa: E402
 
 from vibroimpact.io import cf_flags, read_netcdf, write_netcdf  # noqa: E402
 from vibroimpact.plot import figure_of, plot_dataset  # noqa: E402
@@ -191,7 +192,8 @@ def test_non_uniform_axes_are_cells_between_midpoints(tmp_path):
         assert legend_texts(fig) == want
         assert "1/1: 19 %" in want and "not run: 6.2 %" in want
         for part in ("tolerance 1e-06", "max_period 2", "last 4 periods", "after 20 transient",
-                     "16 points", "not run", "chaotic"):
+                     "16 points", "'not run'", "'chaotic'", "'no impact, no period'",
+                     "'non-impacting (p/0)'", "'no period, λ_max ≤ 0'", "'run stopped early'"):
             assert part in caption, part
         assert "None" not in caption
     finally:
@@ -244,6 +246,32 @@ def test_both_directions_are_two_panels_with_shares_over_both():
                                           want.T)
         assert "1/1: 19 %" in legend_texts(fig)              # 6 of 32
         assert "followed up (left) and down (right) in Ω, each F a chain" in caption
+    finally:
+        close(fig)
+
+
+@pytest.mark.parametrize("directions", [1, 2])
+def test_sixteen_classes_fit_in_print(directions):
+    """Every class at once (9 own colours, other periodic, 6 special ones): the legend lies
+    inside the figure, 7 in wide, no text under 8 pt."""
+    orbits = [(1, 3), (1, 4), (2, 2), (2, 6), (3, 3), (3, 6), (4, 4), (4, 8), (5, 5), (6, 6),
+              (7, 7), (1, 3)]
+    points = POINTS + [(p, n, "ok", -0.1, [1] * 4, f"{p}/{n}") for p, n in orbits]
+    ds = hand_built(points, amplitude=np.arange(1.0, 8.0))
+    if directions == 2:
+        ds = xr.concat([ds, ds], dim=xr.DataArray(["up", "down"], dims="direction"),
+                       data_vars="all", coords="minimal", compat="override")
+        ds.attrs["continuation"] = "both"
+    fig, _ = figure_of(ds)
+    try:
+        fig.canvas.draw()
+        legend = fig.legends[0]
+        assert len(legend.get_texts()) == 16
+        box = legend.get_window_extent()
+        assert box.x0 >= 0 and box.y0 >= 0
+        assert box.x1 <= fig.bbox.width and box.y1 <= fig.bbox.height
+        assert fig.get_size_inches()[0] == pytest.approx(7.0)
+        assert min(t.get_fontsize() for t in fig.findobj(Text) if t.get_text().strip()) >= 8.0
     finally:
         close(fig)
 

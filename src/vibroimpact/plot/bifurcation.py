@@ -320,9 +320,9 @@ def _caption_2d(ds, values, paths, types):
     how = follow.get(str(a.get("continuation", "none")),
                      "every point started from the scene's initial state")
     lyapunov = ("'chaotic': no period found and the largest Lyapunov exponent λ_max (per unit "
-                "time, over the recorded periods) positive; 'λ_max ≤ 0': no period found and "
-                "λ_max not positive or not available (quasi-periodic, or a transient not yet "
-                "settled). " if "lyapunov_max" in ds else
+                "time, over the recorded periods) positive; 'no period, λ_max ≤ 0': no period "
+                "found and λ_max not positive or not available (quasi-periodic, or a transient "
+                "not yet settled). " if "lyapunov_max" in ds else
                 "'no period found': quasi-periodic, chaotic or not settled (the file has no "
                 "lyapunov_max: stability off). ")
     return (f"Orbit types of the forced beam with a stop over the {p1.long_name} {p1.symbol} "
@@ -333,8 +333,9 @@ def _caption_2d(ds, values, paths, types):
             f"{a.get('max_period', '?')} over the last {a.get('record_periods', '?')} periods "
             f"after {a.get('transient_periods', '?')} transient ones, with n impacts per orbit; "
             f"the {TOP_ORBITS} most frequent p/n have their own colour, rarer ones are 'other "
-            f"periodic'. White: a periodic orbit that never touches the stop (n = 0); 'non-"
-            f"impacting, no period found': no impact in any recorded period, still drifting. "
+            f"periodic'. White, 'non-impacting (p/0)': a periodic orbit that never touches the "
+            f"stop; 'no impact, no period': no impact in any recorded period but still "
+            f"drifting (not settled). "
             f"{lyapunov}'run stopped early': any status but ok (e.g. max_impacts, chatter, an "
             f"error); 'not run': not computed yet (an interrupted, streamed run). Each class's "
             f"share of the points is in the legend. Points {how}. {DIMENSIONLESS_NOTE}.")
