@@ -18,8 +18,12 @@ the tree: this one, or ``--baseline`` for the tree before, side by side in one r
   on ``--points`` points, wall time end to end (process start and kernel loading included).
 - ``memory``: peak RSS of the client (``ru_maxrss`` of the ``vibroimpact sweep`` process)
   for 5e4 and ``--points`` points, ``--jobs 1``, output streamed to a file.
-- ``backends``: ``--jobs 2`` and ``--dask-local 2`` on ``--points`` points, and whether the
-  two files are identical (``wall_time`` aside).
+- ``client``: what the client does per point on a cluster: the pickled size of a chunk's
+  result (what travels back), and the time to write it into the file of a 1e6-point sweep
+  (and that file's creation).
+- ``backends``: ``--jobs 1``, ``--jobs 2``, ``--dask-local 1`` and ``--dask-local 2`` on
+  ``--points`` points, and whether the jobs 2 and dask-local 2 files are identical
+  (``wall_time`` aside).
 - ``kill``: SIGKILL at about half of a ``--jobs 1`` run, the killed file opened with xarray
   (points done / not run), ``--resume``, and the result against an uninterrupted run.
 """
@@ -210,10 +214,48 @@ def part_memory(src, tmp, rows, points):
                          **python(src, CLI.format(path=path, out=out, args=["--jobs", "1"]))))
 
 
+CLIENT = """
+import json, pickle, statistics, time
+import numpy as np
+from vibroimpact.sweep import load_sweep, plan_chunks
+from vibroimpact.sweep.kinds import SWEEP_KINDS
+from vibroimpact.sweep.stream import SweepFile
+spec = load_sweep({path!r})
+t = time.perf_counter()
+sink = SweepFile.open({out!r}, spec, False)
+create = time.perf_counter() - t
+chunks = plan_chunks(spec, 64)
+compute = SWEEP_KINDS["bifurcation"].compute
+arrays = [compute(spec, spec.n_modes_max, tuple((p[0], p[1], None) for p in c.pieces))
+          for c in chunks[:6]]
+sizes = [len(pickle.dumps((c.id, a), protocol=5)) for c, a in zip(chunks, arrays)]
+times = []
+for a in arrays:
+    t = time.perf_counter(); sink.write(a); times.append(time.perf_counter() - t)
+sink.close()
+n = int(np.mean([a["pid"].size for a in arrays]))
+print(json.dumps(dict(points=spec.n_points, create_file_s=create, chunk_points=n,
+                      result_bytes_per_point=statistics.median(sizes) / n,
+                      write_us_per_point=statistics.median(times) / n * 1e6)))
+"""
+
+
+def part_client(src, tmp, rows):
+    """What the client does per point on a cluster: receive a chunk's arrays (their pickled
+    size) and write them into a 1e6-point file (and that file's creation)."""
+    path = os.path.join(tmp, "client.toml")
+    with open(path, "w") as fh:
+        fh.write(sweep_text(1000, 1000))
+    rows.append(dict(part="client", tree="this",
+                     **python(src, CLIENT.format(path=path, out=os.path.join(tmp, "c.nc")))))
+
+
 def part_backends(src, tmp, rows, points):
     path = write_sweep(tmp, points)
     files = {}
-    for label, args in (("jobs2", ["--jobs", "2"]), ("dask_local2", ["--dask-local", "2"])):
+    for label, args in (("jobs1", ["--jobs", "1"]), ("jobs2", ["--jobs", "2"]),
+                        ("dask_local1", ["--dask-local", "1"]),
+                        ("dask_local2", ["--dask-local", "2"])):
         files[label] = os.path.join(tmp, f"{label}.nc")
         rows.append(dict(part="backends", tree="this", backend=label, points=points,
                          **python(src, CLI.format(path=path, out=files[label], args=args))))
@@ -253,8 +295,8 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--baseline", help="src/ of the tree before, measured side by side")
     ap.add_argument("--points", type=int, default=200_000)
-    ap.add_argument("--parts", nargs="*", default=["load", "overhead", "memory", "backends",
-                                                    "kill"])
+    ap.add_argument("--parts", nargs="*", default=["load", "overhead", "client", "memory",
+                                                    "backends", "kill"])
     ap.add_argument("--out", default=os.path.join(HERE, "results", "atlas_scaling.json"))
     args = ap.parse_args()
     rows = []
@@ -263,6 +305,8 @@ def main():
             part_load(SRC, args.baseline, tmp, rows)
         if "overhead" in args.parts:
             part_overhead(SRC, args.baseline, tmp, rows, args.points)
+        if "client" in args.parts:
+            part_client(SRC, tmp, rows)
         if "memory" in args.parts:
             part_memory(SRC, tmp, rows, args.points)
         if "backends" in args.parts:

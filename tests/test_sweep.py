@@ -134,9 +134,12 @@ def test_strobe_w_is_the_stop_displacement_at_phase_zero(small_spec, small_ds):
     times = strobe_times(scene.forcing.omega, 30, 10)
     res = run(model, scene, 40 * 2 * math.pi / scene.forcing.omega, sample_times=times)
     na = model.active.size
-    if res.status == st.OK:
-        np.testing.assert_array_equal(small_ds.strobe_w.values[2], res.samples[:, :na] @ model.phi_impact)
-        np.testing.assert_array_equal(small_ds.strobe_v.values[2], res.samples[:, na:] @ model.phi_impact)
+    assert res.status == st.OK
+    # the sweep sums phi_j eta_j in mode order, numpy's matmul in its own: a few ulps apart
+    np.testing.assert_allclose(small_ds.strobe_w.values[2], res.samples[:, :na] @ model.phi_impact,
+                               rtol=4e-16 * na, atol=1e-300)
+    np.testing.assert_allclose(small_ds.strobe_v.values[2], res.samples[:, na:] @ model.phi_impact,
+                               rtol=4e-16 * na, atol=1e-300)
 
 
 def test_impacts_per_period_add_up(small_ds):

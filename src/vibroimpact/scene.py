@@ -768,8 +768,7 @@ def with_trusted_values(scene: Scene, values: Mapping[str, Any]) -> Scene:
 
 def _unchecked_copy(obj):
     copy = object.__new__(type(obj))      # a frozen dataclass, without __post_init__
-    for f in dataclasses.fields(obj):
-        object.__setattr__(copy, f.name, getattr(obj, f.name))
+    copy.__dict__.update(obj.__dict__)
     return copy
 
 

@@ -121,6 +121,7 @@ class BatchRunner:
                 model.modal_force is self._model.modal_force):
             self._tuples = driver_constants(model, self._scene, False)
             self._model = model
+            self._damped, self._forced = model.damped, model.forced
         modes = self._tuples[0]
         if modes.forcing_omega != model.forcing_omega:
             modes = modes._replace(forcing_omega=float(model.forcing_omega))
@@ -158,6 +159,6 @@ class BatchRunner:
             root_iterations=int(c[ROOT_ITERATIONS]), graze_iterations=int(c[GRAZE_ITERATIONS]),
             min_impact_velocity=float(c[MIN_IMPACT_VELOCITY]),
             grazing_margin=float(c[GRAZING_MARGIN]), energy_lost=float(c[ENERGY_LOST]),
-            work_force=float(c[WORK_FORCE]) if not (model.forced or model.damped) else math.nan,
-            energy_damped=math.nan if model.damped else float(c[ENERGY_DAMPED]),
+            work_force=float(c[WORK_FORCE]) if not (self._forced or self._damped) else math.nan,
+            energy_damped=math.nan if self._damped else float(c[ENERGY_DAMPED]),
             energy_stored=float(c[ENERGY_STORED]))

@@ -7,7 +7,6 @@ held-beam or penalty-contact system.  The kernels never see a Scene.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass, fields
 
@@ -168,5 +167,14 @@ class PointModels:
                 self._built.clear()
             model = self._built[key] = prepare(scene)
         if model.forcing_omega != f.omega:
-            model = dataclasses.replace(model, forcing_omega=float(f.omega))
+            model = _with_forcing_omega(model, float(f.omega))
         return model
+
+
+def _with_forcing_omega(model: Model, omega: float) -> Model:
+    """``dataclasses.replace(model, forcing_omega=omega)`` without its keyword call (a third
+    of a short sweep point's Python time): the same fields, one changed."""
+    copy = object.__new__(Model)
+    copy.__dict__.update(model.__dict__)
+    object.__setattr__(copy, "forcing_omega", omega)
+    return copy

@@ -3,6 +3,7 @@ period and the orbit it settled on; a chunk of points (chained for continuation)
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from dataclasses import dataclass
@@ -14,14 +15,11 @@ from ..engine import run as run_model
 from ..engine import stability as stab
 from ..engine.closed_form import BatchRunner
 from ..kernels import status as st
-from ..kernels.records import IMPACT_COLUMNS
-from ..kernels.strobe import impacts_per_period, orbit_period
-from ..scene import EXACT_METHODS, Scene
+from ..kernels.strobe import PointModes, PointRows, RunView, Sampling, orbit_period, reduce_run
+from ..scene import EXACT_METHODS, Scene, with_value
 from .bifurcation import BifurcationSpec, point_scene
 from .spec import ERROR, NOT_RUN
 
-IMPACT_TIME = IMPACT_COLUMNS["impact_time"]
-VELOCITY_BEFORE = IMPACT_COLUMNS["velocity_before"]
 
 
 def strobe_times(omega: float, transient_periods: int, record_periods: int) -> np.ndarray:
@@ -87,13 +85,14 @@ class _Settings:
 
 
 def _reduce_point(rows: dict, r: int, scene: Scene, model, settings: _Settings, state,
-                  runners: dict | None):
-    """Run one point and write its arrays into row ``r`` of ``rows`` (modal vectors padded);
-    return the state it hands on (None: the next point starts from its own scene's)."""
+                  runners: dict | None, reduced: PointRows | None = None):
+    """Run one point and write its arrays into row ``r`` of ``rows`` (modal vectors padded;
+    ``reduced``: ``rows`` as ``reduce_run`` takes them); return the state it hands on (None:
+    the next point starts from its own scene's)."""
     n = scene.beam.modes
     period = 2.0 * math.pi / scene.forcing.omega
     tr, rec = settings.transient_periods, settings.record_periods
-    times = np.arange(tr, tr + rec) * period
+    times = _period_numbers(tr, rec) * period
     eta = deta = None
     if state is not None:
         eta, deta = _fit(state[0], n), _fit(state[1], n)
@@ -103,30 +102,13 @@ def _reduce_point(rows: dict, r: int, scene: Scene, model, settings: _Settings, 
     na = act.size
     samples = res.samples
     k = samples.shape[0]
-    status = res.status
-    if k:
-        rows["strobe"][r, :k, 0] = samples[:, :na] @ model.phi_impact
-        rows["strobe"][r, :k, 1] = samples[:, na:] @ model.phi_impact
-    if status == st.OK and not (k == rec and _all_finite(samples, res.eta, res.deta)):
-        status = st.NONFINITE
-    # a period counts only if the run got through it
-    complete = rec if status == st.OK else max(0, min(rec, int(math.floor(res.t_reached / period + 1e-9)) - tr))
-    impacts = rows["impacts"][r]
-    impacts_per_period(res.impacts[:, IMPACT_TIME], res.impacts[:, VELOCITY_BEFORE], period, tr,
-                       complete, impacts, rows["max_impact_velocity"][r])
-    p = int(orbit_period(samples, model.omega, settings.max_period, settings.tolerance)
-            if status == st.OK else 0)
-    rows["status"][r] = status
-    rows["orbit_period"][r] = p
-    rows["orbit_impacts"][r] = int(impacts[rec - p:].sum()) if p else -1
-    rows["periods_reached"][r] = res.t_reached / period
+    status = reduce_run(RunView(samples, res.impacts, res.eta, res.deta, res.t_reached,
+                                res.status),
+                        PointModes(act, model.phi_impact, model.omega),
+                        Sampling(period, tr, rec, settings.max_period, settings.tolerance),
+                        _point_rows(rows) if reduced is None else reduced, r)
     rows["impacts_total"][r] = res.impacts_total
-    if k == rec:
-        for key, half in (("eta_last", samples[-1, :na]), ("eta_dot_last", samples[-1, na:])):
-            rows[key][r, :n] = 0.0
-            rows[key][r, act] = half
-    rows["eta_final"][r, :n] = res.eta
-    rows["eta_dot_final"][r, :n] = res.deta
+    p = int(rows["orbit_period"][r])
     if settings.stability:
         found = point_stability(model, scene, res, p, tr, rec, status)
         for key, value in found.items():
@@ -199,11 +181,12 @@ def point_stability(model, scene: Scene, res, p: int, tr: int, rec: int, status:
                 lyapunov_max=lyap, lyapunov_method=method, stability_message=reason)
 
 
-def _all_finite(*arrays) -> bool:
-    """Every value finite (a finite sum settles it at once; else look element by element)."""
-    if math.isfinite(sum(float(a.sum()) for a in arrays)):
-        return True
-    return all(bool(np.all(np.isfinite(a))) for a in arrays)
+@functools.lru_cache(maxsize=8)
+def _period_numbers(transient: int, record: int) -> np.ndarray:
+    """k = transient ... transient + record - 1 (read-only: shared by a sweep's points)."""
+    k = np.arange(transient, transient + record, dtype=np.float64)
+    k.flags.writeable = False
+    return k
 
 
 def _fit(vector: np.ndarray, n: int) -> np.ndarray:
@@ -252,6 +235,14 @@ def _blank_rows(settings: _Settings, n_modes: int, count: int, status: int = NOT
     return rows
 
 
+def _point_rows(rows: dict) -> PointRows:
+    """The arrays of ``rows`` that ``kernels.strobe.reduce_run`` writes."""
+    return PointRows(rows["strobe"], rows["impacts"], rows["max_impact_velocity"],
+                     rows["status"], rows["orbit_period"], rows["orbit_impacts"],
+                     rows["periods_reached"], rows["eta_last"], rows["eta_dot_last"],
+                     rows["eta_final"], rows["eta_dot_final"])
+
+
 def _settings(spec: BifurcationSpec) -> _Settings:
     return _Settings(spec.transient_periods, spec.record_periods, spec.max_period,
                      spec.tolerance, spec.stability)
@@ -279,6 +270,7 @@ def compute_points(spec: BifurcationSpec, n_modes: int, pieces) -> dict:
     settings = _settings(spec)
     count = sum(len(p[0]) for p in pieces)
     rows = _blank_rows(settings, n_modes, count)
+    reduced = _point_rows(rows)
     models = PointModels()
     runners = {}
     r = 0
@@ -290,7 +282,7 @@ def compute_points(spec: BifurcationSpec, n_modes: int, pieces) -> dict:
             try:
                 scene = point_scene(spec, pid)
                 state = _reduce_point(rows, r, scene, models.get(scene), settings, given,
-                                      runners)
+                                      runners, reduced)
                 if rows["status"][r] != st.OK:
                     rows["message"][r] = st.MESSAGES.get(int(rows["status"][r]), "")
             except Exception as exc:  # one bad point never stops the sweep
@@ -299,7 +291,7 @@ def compute_points(spec: BifurcationSpec, n_modes: int, pieces) -> dict:
                 state = given
             rows["wall_time"][r] = time.perf_counter() - t0
             rows["pid"][r] = pid
-            if state is not None:
+            if chained and state is not None:
                 rows["carry_valid"][r] = True
                 rows["carry_eta"][r, :min(n_modes, state[0].shape[0])] = state[0][:n_modes]
                 rows["carry_deta"][r, :min(n_modes, state[1].shape[0])] = state[1][:n_modes]
@@ -324,9 +316,6 @@ def warm_kernels(spec: BifurcationSpec) -> None:
     kernels too when the sweep computes stability."""
     scene = point_scene(spec, 0)
     compile_kernels(scene)
-    rows = np.zeros((1, len(IMPACT_COLUMNS)))
-    impacts_per_period(rows[:, IMPACT_TIME], rows[:, VELOCITY_BEFORE], 1.0, 0, 1, np.empty(1),
-                       np.empty(1))
-    classify_orbit(np.zeros((2, 2)), np.ones(1), 1, 1e-6)
+    simulate_point(with_value(scene, "solver.max_impacts", 4), 0, 2, 1, spec.tolerance)
     if spec.stability:
         stab.compile_kernels(prepare(scene), scene)

@@ -27,11 +27,15 @@ from .planning import chains
 from .points import unfinished_points
 from .spec import NOT_RUN
 
-COMPLEVEL = 4
+COMPLEVEL = 0
+"""zlib level of the streamed file: none.  The client writes every point, and compressing
+took 3-4 times the rest of the write (20-24 us per point at levels 1-4 against 6 us
+uncompressed, benchmarks/atlas_scaling.py) for 30 % smaller files: samples are not
+compressible.  ``nccopy -d 1`` compresses a finished file."""
 CHUNK_POINTS = 4096
-"""Points per storage chunk of a variable (its other dimensions whole): a chunk of points
-written by the sweep touches a few storage chunks, and a reader of one variable reads ~32 kB
-per storage chunk and sample."""
+"""Points per storage chunk along the first parameter (one value of the others): a sweep's
+chunk, consecutive points of that parameter, touches one or two storage chunks per value of
+the second."""
 
 
 class SweepFile:
@@ -115,7 +119,7 @@ def _create(path: str, spec: BifurcationSpec) -> None:
     attrs = bifurcation_attrs(spec, {NOT_RUN: spec.n_points})
     skeleton = xr.Dataset(coords=coords, attrs=attrs)
     for name, var in skeleton.variables.items():
-        var.encoding = cf_encoding(var, name in skeleton.dims, COMPLEVEL)
+        var.encoding = cf_encoding(var, name in skeleton.dims, COMPLEVEL or None)
     prototype = bifurcation_rows(spec, unfinished_points(spec, n_modes, 1))
 
     def write(tmp):
@@ -141,8 +145,8 @@ def _define_variables(nc, spec: BifurcationSpec, prototype: dict, skeleton: xr.D
         if kind == "O":
             v = nc.createVariable(name, str, full, chunksizes=chunks)
         else:
-            v = nc.createVariable(name, var.dtype, full, zlib=True, complevel=COMPLEVEL,
-                                  shuffle=True, chunksizes=chunks,
+            v = nc.createVariable(name, var.dtype, full, zlib=COMPLEVEL > 0,
+                                  complevel=COMPLEVEL, shuffle=COMPLEVEL > 0, chunksizes=chunks,
                                   fill_value=np.nan if kind == "f" else False)
         attrs = dict(var.attrs)
         linked = [c for c in aux if set(skeleton[c].dims) <= set(full)]
@@ -161,7 +165,7 @@ def _storage_chunks(spec: BifurcationSpec, extra: list[int]) -> list[int]:
     chunk = [1] if spec.continuation == "both" else []
     chunk.append(c1)
     if len(spec.axes) > 1:
-        chunk.append(max(1, min(n2, CHUNK_POINTS // c1)))
+        chunk.append(1)
     return chunk + [max(1, e) for e in extra]
 
 
