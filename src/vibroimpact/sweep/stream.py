@@ -32,6 +32,10 @@ COMPLEVEL = 0
 took 3-4 times the rest of the write (20-24 us per point at levels 1-4 against 6 us
 uncompressed, benchmarks/atlas_scaling.py) for 30 % smaller files: samples are not
 compressible.  ``nccopy -d 1`` compresses a finished file."""
+CHUNK_CACHE = 2**18
+"""Bytes of HDF5 chunk cache per variable.  The default (16 MiB each, ~20 variables) filled
+up as the file grew, so the client's memory grew with the number of points up to ~300 MB
+more; a storage chunk is written once or twice, so a cache gains nothing."""
 CHUNK_POINTS = 4096
 """Points per storage chunk along the first parameter (one value of the others): a sweep's
 chunk, consecutive points of that parameter, touches one or two storage chunks per value of
@@ -46,6 +50,8 @@ class SweepFile:
         self.path = path
         self.spec = spec
         self._nc = nc
+        for var in nc.variables.values():       # each storage chunk is written once or
+            var.set_var_chunk_cache(size=CHUNK_CACHE)   # twice: caching them holds memory
         self.done = done           # (n_points,) bool by flat id
         self.starts = starts       # {first id of a chain's rest: the state to start it from}
         self._counts = status_counts(nc.variables["status"][:].ravel()) if done.any() else {
