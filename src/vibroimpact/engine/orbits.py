@@ -104,6 +104,9 @@ def periodic_orbit(scene: Scene, period: int = 1, guess=None, *,
     if times.size == 0:
         x, its, resid = _linear_orbit(model, scene, eta[act], deta[act], span)
         return _orbit(model, scene, period, x, np.zeros(0), its, resid)
+    if res.sticks.shape[0]:
+        raise ValueError("guess: the run from it sticks to the stop; periodic_orbit shoots "
+                         "impact sequences only (no sticking intervals)")
     first = tangent(model, scene, eta[act], deta[act], 0.0, span, res.impacts, res.sticks)
     if first.status != "ok":
         raise ValueError(f"guess: the run from it has no usable impact sequence ({first.reason})")

@@ -4,8 +4,11 @@ closed-form multipliers of the modes left out of the simulation, and Lyapunov ex
 
 Where the Jacobian is not defined or not available the result is NaN with a reason, never a
 wrong number: only the ``exact`` method; the impulse and collocation laws and the linear
-penalty law (exponent 1, no contact damping); no sticking interval in the stretch; no impact
-at (near) zero velocity; no penalty contact across the start or end time.
+penalty law (exponent 1, no contact damping); no impact at (near) zero velocity; no penalty
+contact and no sticking interval across a section (start or end) time; each sticking
+interval begun at an impact (the held phase starts at the impact's time, from the state put
+on the stop; kernels/tangent.py has the complete-chattering limit map this gives), its
+recorded start that impact's accumulation point, its release at zero force.
 """
 
 from __future__ import annotations
@@ -18,9 +21,10 @@ import numpy as np
 from ..kernels import records as rec
 from ..kernels import status as st
 from ..kernels import tangent as tg
+from ..kernels.decisions import accumulation_point
 from ..kernels.flight import flight_model
 from ..kernels.stick import stick_model
-from ..scene import Scene
+from ..scene import Scene, Solver
 from .closed_form import modal_tables
 from .memo import IdentityCache
 from .model import Model, prepare, prepare_cached
@@ -32,13 +36,30 @@ engine's events meet the stop to ~1e-14; more means the events are not this traj
 VELOCITY_TOL = 1e-6
 """Smallest impact velocity v- whose saltation (1/v- terms) is used; slower impacts give NaN
 (grazing: the map's Jacobian is singular there)."""
-TOLERANCES = tg.TangentTolerances(gap=GAP_TOL, velocity=VELOCITY_TOL)
+RELEASE_TOL = 1e-8
+"""Largest |lam| / (|l0| + |beta| + 1) accepted at a recorded release when the held phase is
+re-propagated (the engine's release is at lam ~ 1e-13)."""
+STICK_START_TOL = 1e-12
+"""A sticking row's start must be its impact's accumulation point to this (times |t| + 1)."""
+
+
+def tangent_tolerances(solver: Solver) -> tg.TangentTolerances:
+    """The tangent pass's tolerances, with the solver's decision thresholds to replay."""
+    return tg.TangentTolerances(gap=GAP_TOL, velocity=VELOCITY_TOL, force=RELEASE_TOL,
+                                chatter_velocity=float(solver.chatter_velocity_tol),
+                                penetration=float(solver.penetration_tol))
+
+
+TOLERANCES = tangent_tolerances(Solver())
+"""At the default solver tolerances (flights without events need no others)."""
 STABLE_MARGIN = 1e-9
 """``stable``: every coupled multiplier has |mu| < 1 - STABLE_MARGIN."""
 
 IMPACT_TIME = rec.IMPACT_COLUMNS["impact_time"]
 DURATION = rec.IMPACT_COLUMNS["contact_duration"]
 VELOCITY_BEFORE = rec.IMPACT_COLUMNS["velocity_before"]
+STICK_START = rec.STICK_COLUMNS["stick_start"]
+STICK_END = rec.STICK_COLUMNS["stick_end"]
 
 
 @dataclass(frozen=True)
@@ -73,7 +94,8 @@ def unavailable(model: Model, scene: Scene) -> str:
 def screen(model: Model, scene: Scene, impacts: np.ndarray, sticks, section_times) -> str:
     """Why the Jacobian between consecutive ``section_times`` of a run with these impact and
     sticking rows is not available ("" when it is): the scene (``unavailable``), a penalty
-    contact across a section time, or sticking between the first and last."""
+    contact across a section time, or a sticking interval the tangent pass cannot take
+    (``held_durations``)."""
     why = unavailable(model, scene)
     if why:
         return why
@@ -84,11 +106,57 @@ def screen(model: Model, scene: Scene, impacts: np.ndarray, sticks, section_time
             section_times, starts, side="left")
         if np.any(inside > 0):      # a section time t with start <= t < end
             return "a penalty contact spans a section time (forcing phase 0)"
-    if sticks is not None and len(sticks) and np.any(
-            (np.asarray(sticks)[:, 1] > section_times[0])
-            & (np.asarray(sticks)[:, 0] < section_times[-1])):
-        return ("the beam sticks to the stop in the stretch (the complete-chattering limit "
-                "map is not implemented)")
+    return held_durations(model, impacts, sticks, section_times)[1]
+
+
+def held_durations(model: Model, impacts: np.ndarray, sticks, section_times):
+    """(durations, reason): for each impact row the held phase it begins (0 where none), and
+    why the sticking rows between the first and last section time cannot be taken ("" when
+    they can; durations then None).
+
+    The engine holds the beam from the impact at which it decides (kernels/tangent.py), so
+    each sticking row must follow an impact after the previous release, with no impact in
+    between, its recorded start that impact's accumulation point (else the held phase began
+    later, in flight, at a time no row records), and lie between two section times: an
+    interval open at one, or still open at the end of the run, has no map of its own.
+    """
+    durations = np.zeros(impacts.shape[0])
+    sticks = np.zeros((0, rec.N_STICK_FIELDS)) if sticks is None else np.asarray(sticks)
+    if model.penalty or sticks.shape[0] == 0:
+        return durations, ""
+    times = impacts[:, IMPACT_TIME]
+    first, last = float(section_times[0]), float(section_times[-1])
+    released = -math.inf
+    for start, end in sticks[:, [STICK_START, STICK_END]]:
+        k = int(np.searchsorted(times, start, side="right")) - 1
+        held = times[k] if k >= 0 else -math.inf
+        if end > first and held < last:
+            why = _held_phase_refusal(times, k, released, start, end, section_times,
+                                      model.restitution)
+            if why:
+                return None, why
+            durations[k] = end - held
+        released = end
+    return durations, ""
+
+
+def _held_phase_refusal(times, k, released, start, end, section_times, restitution) -> str:
+    """Why the sticking row (start, end) after impact k cannot be taken ("" if it can)."""
+    if k < 0 or not times[k] > released:
+        return ("a sticking interval begins without an impact (the run starts on the stop, "
+                "or the beam was back on it within one step of a release)")
+    held = times[k]
+    if np.any((section_times >= held) & (section_times <= end)):
+        return (f"a sticking interval (held from t = {held:.9g} to {end:.9g}) is open at a "
+                "section time (or at the end of the run)")
+    if k + 1 < times.size and times[k + 1] < end:
+        return f"an impact is recorded at t = {times[k + 1]:.9g} while the beam is held"
+    before = times[k - 1] if k >= 1 else -math.inf
+    expected = accumulation_point(held, held, before, restitution)
+    if not abs(start - expected) <= STICK_START_TOL * (abs(start) + 1.0):
+        return (f"the sticking interval from t = {start:.9g} did not begin at the impact at "
+                f"t = {held:.9g} (its start is not that impact's accumulation point): the held "
+                "phase began later, in flight, or the impacts before it were not recorded")
     return ""
 
 
@@ -125,22 +193,31 @@ def tangent(model: Model, scene: Scene, eta, deta, t0: float, t1: float, impacts
     cols = np.eye(2 * n) if columns is None else np.array(columns, dtype=np.float64, order="C")
     k = cols.shape[1]
     impacts = np.asarray(impacts, dtype=np.float64).reshape(-1, rec.N_IMPACT_FIELDS)
-    why = screen(model, scene, impacts, sticks, np.array([t0, t1]))
+    sections = np.array([t0, t1], dtype=np.float64)
+    why = screen(model, scene, impacts, sticks, sections)
     if why:
         return _nan_tangent(n, k, "unavailable", why)
-    times = impacts[:, IMPACT_TIME]
-    inside = (times > t0) & (times <= t1)
-    # C order always (column indexing can give F order): one compiled specialisation
-    events = np.ascontiguousarray(impacts[inside][:, [IMPACT_TIME, DURATION]])
+    events = stop_events(model, impacts, sticks, sections)
+    events = np.ascontiguousarray(events[(events[:, 0] > t0) & (events[:, 0] <= t1)])
     flight, law, system = tangent_constants(model)
     e = np.array(eta, dtype=np.float64)
     d = np.array(deta, dtype=np.float64)
     bases = np.empty((events.shape[0] + 1, 1 + 2 * n))
-    code = tg.tangent_run(flight, law, system, TOLERANCES, float(t0), float(t1), e, d, events, cols,
-                          bases)
+    code = tg.tangent_run(flight, law, system, tangent_tolerances(scene.solver), float(t0),
+                          float(t1), e, d, events, cols, bases)
     if code != tg.OK:
         return _nan_tangent(n, k, tg.NAMES[code], tg.MESSAGES[code])
     return Tangent(cols, "ok", "", e, d, bases)
+
+
+def stop_events(model: Model, impacts: np.ndarray, sticks, section_times) -> np.ndarray:
+    """The tangent pass's event rows (m, 2), C-ordered: each impact's time and the time then
+    spent on the stop (penalty: the contact's duration; else the held phase it begins).
+    Call after ``screen`` has accepted the rows."""
+    events = np.ascontiguousarray(impacts[:, [IMPACT_TIME, DURATION]])
+    if not model.penalty:
+        events[:, 1] = held_durations(model, impacts, sticks, section_times)[0]
+    return events
 
 
 def multipliers(jacobian: np.ndarray) -> np.ndarray:
@@ -178,14 +255,16 @@ def lyapunov_from_periods(model: Model, scene: Scene, states: np.ndarray, period
     n = model.omega.shape[0]
     k = states.shape[0] - 1
     impacts = np.asarray(impacts, dtype=np.float64).reshape(-1, rec.N_IMPACT_FIELDS)
-    why = screen(model, scene, impacts, sticks, t_first + period * np.arange(k + 1))
+    sections = t_first + period * np.arange(k + 1)
+    why = screen(model, scene, impacts, sticks, sections)
     if why or k < 1:
         return math.nan, "unavailable", why or "no complete forcing period"
-    events = np.ascontiguousarray(impacts[:, [IMPACT_TIME, DURATION]])
+    events = stop_events(model, impacts, sticks, sections)
     flight, law, system = tangent_constants(model)
     vector = np.full((2 * n, 1), 1.0 / math.sqrt(2 * n))
     logs = np.zeros(k)
-    code = tg.tangent_periods(flight, law, system, TOLERANCES, float(t_first), float(period),
+    code = tg.tangent_periods(flight, law, system, tangent_tolerances(scene.solver),
+                              float(t_first), float(period),
                               np.ascontiguousarray(states, dtype=np.float64), events, vector, logs)
     if code != tg.OK:
         return math.nan, tg.NAMES[code], tg.MESSAGES[code]

@@ -15,6 +15,36 @@ vector field at g = 0 (the force K g vanishes there), so its entry and exit salt
 the identity and the contact contributes its own transition: the contact system's complex
 modes (stick.py) on the touching modes, flight on the others.
 
+Sticking (impulse and collocation laws) is the complete-chattering limit map as the engine
+takes it (stop_events.py): at the impact where the engine decides to hold the beam (the
+chatter rule ``decisions.holds_after_impact``, or back on the stop within one certified step
+of it) the state after the map is put on the stop (``project_to_stop``: eta'+ <- P eta'+,
+P = I - phi phi^T / U) and the held phase starts *at that impact's time* t_k, from that state;
+the accumulation point is only reported (``stick_start``), the dynamics never uses it.  So
+
+  * the entry is the impact's saltation with the velocity map P G instead of G and f+ the
+    vector field at the projected state: S = M + (f+ - M f-) n^T / v-.  The held phase that
+    follows annihilates every component along (phi, 0) and (0, phi) -- these are the
+    constrained directions, the gap and gap rate at x_i, collapsed -- so S's correction is
+    taken without them; what is left of (f+ - M f-) / v- has no 1/v- part for the impulse law
+    (P (G - I) = 0, a+ - a- = -2 zeta omega (eta'+ - eta'-) is O(v-)): the chatter limit is
+    smooth, as Nordmark & Piiroinen's limit map is;
+  * the held phase is linear: s = (Q^T (eta - eta*), Q^T eta') obeys s' = A s + forcing, so
+    its transition is Re(V e^{d h} V^-1) in the held system's complex modes on the touching
+    modes (Q^T rows), flight on the others -- ``contact_tangent`` with the held system;
+  * the release at t_r where the contact force lam = phi . a_free / U falls to zero depends
+    on the state (dt_r = -grad(lam) . dx / lam'), but its saltation
+    I + (f_free - f_held) grad(lam)^T / lam' is the identity: f_free - f_held = (0, phi lam)
+    vanishes at lam = 0 (and the engine's projection at release acts on a held state, already
+    on the stop, as the identity).
+
+An impact where the engine decides but the force would not hold (lam <= 0 at the projected
+state) flies on from the projected state: the same entry saltation without the collapse.  The
+pass replays the engine's decision at every impact (the same rule, tolerances and state to
+rounding) and refuses (DECISION_MISMATCH) where it disagrees with the given held durations;
+a held phase whose recomputed release force is not zero is not this trajectory's
+(RELEASE_MISMATCH).
+
 The state is re-propagated from the given start through the given event times (each a
 flight base, so nothing accumulates) and checked against the stop at every event: a gap
 further than ``gap`` from zero means the events are not those of this trajectory.
@@ -26,9 +56,11 @@ from collections import namedtuple
 import numpy as np
 
 from ._jit import kernel
-from .flight import flight_state, forcing_phase
+from .decisions import holds_after_impact, project_to_stop
+from .events import gap_curvature
+from .flight import flight_state, forcing_phase, modal_energy
 from .impact import IMPULSE, PENALTY, apply_impact
-from .stick import stick_coordinates, stick_propagate, stick_state
+from .stick import stick_coordinates, stick_force, stick_propagate, stick_state
 
 TangentLaw = namedtuple("TangentLaw", ["code", "phi", "unit_velocity", "restitution",
                                        "collocation"])
@@ -36,21 +68,35 @@ TangentLaw = namedtuple("TangentLaw", ["code", "phi", "unit_velocity", "restitut
 over the simulated modes, U (over all scene modes), R and the collocation matrix ((0, 0)
 unless collocation)."""
 
-TangentTolerances = namedtuple("TangentTolerances", ["gap", "velocity"])
+TangentTolerances = namedtuple("TangentTolerances", ["gap", "velocity", "force",
+                                                     "chatter_velocity", "penetration"])
 """gap: largest |g| accepted at a recorded event time (else GAP_MISMATCH); velocity: the
-smallest impact velocity v- whose saltation (1/v- terms) is accepted (else GRAZING)."""
+smallest impact velocity v- whose saltation (1/v- terms) is accepted (else GRAZING); force:
+largest |lam| / (|l0| + |beta| + 1) accepted at a recorded release (else RELEASE_MISMATCH);
+chatter_velocity, penetration: the solver's tolerances, to replay the engine's decisions."""
 
 OK = 0
 GRAZING = 1        # an impact at (near) zero velocity: the saltation is not defined
 GAP_MISMATCH = 2   # the re-propagated state is not on the stop at a recorded event
 NONFINITE = 3
-NAMES = {OK: "ok", GRAZING: "grazing", GAP_MISMATCH: "gap_mismatch", NONFINITE: "nonfinite"}
+DECISION_MISMATCH = 4  # the replayed contact decision disagrees with the recorded sticking
+RELEASE_MISMATCH = 5   # the held beam's force is not zero at the recorded release
+NAMES = {OK: "ok", GRAZING: "grazing", GAP_MISMATCH: "gap_mismatch", NONFINITE: "nonfinite",
+         DECISION_MISMATCH: "decision_mismatch", RELEASE_MISMATCH: "release_mismatch"}
 MESSAGES = {
     OK: "",
     GRAZING: "an impact at (near) zero velocity: the saltation matrix (1/v- terms) is not defined",
     GAP_MISMATCH: "the re-propagated state is not on the stop at a recorded impact time",
     NONFINITE: "the Jacobian became non-finite",
+    DECISION_MISMATCH: ("the engine's contact decision, replayed at a recorded impact, "
+                        "disagrees with the recorded sticking (a decision at its threshold)"),
+    RELEASE_MISMATCH: ("the re-propagated held beam's contact force is not zero at the "
+                       "recorded release"),
 }
+
+MAP = 0       # an impact: the law's map
+PROJECT = 1   # the map, then the state put on the stop (a decision that flies on)
+HOLD = 2      # PROJECT, and the held phase follows (the constrained directions collapse)
 
 
 @kernel
@@ -113,22 +159,49 @@ def _velocity_map(law, rows, work):
 
 
 @kernel
-def impact_tangent(t, eta, deta_minus, deta_plus, flight, law, jac, work):
-    """jac <- S jac at an impact at t (state eta, velocities before/after); work: (3, n)."""
+def _drop_along(phi, scale, rows):
+    """rows <- rows - phi (phi . rows) / scale, column by column."""
+    for k in range(rows.shape[1]):
+        acc = 0.0
+        for j in range(phi.shape[0]):
+            acc += phi[j] * rows[j, k]
+        for j in range(phi.shape[0]):
+            rows[j, k] -= phi[j] * acc / scale
+
+
+@kernel
+def impact_tangent(t, eta, deta_minus, deta_plus, flight, law, rule, jac, work):
+    """jac <- S jac at an impact at t (state eta, velocities before/after); work: (3, n).
+
+    ``rule``: MAP (the law's velocity map G), PROJECT (P G, the state then put on the stop;
+    deta_plus the projected velocity), HOLD (PROJECT, and the components of S's correction
+    along phi dropped: the held phase that follows annihilates them, and they carry the
+    1/v- size that would otherwise be cancelled only to rounding)."""
     n = eta.shape[0]
     phi = law.phi
     acc_m = work[0]
-    acc_p = work[1]
     _acceleration(t, eta, deta_minus, flight, acc_m)
-    _acceleration(t, eta, deta_plus, flight, acc_p)
     v_minus = 0.0
     for j in range(n):
         v_minus += phi[j] * deta_minus[j]
-    # f+ - M f- = (eta'+ - eta'-, a+ - G a-)
     ga = np.empty((n, 1))
     for j in range(n):
         ga[j, 0] = acc_m[j]
     _velocity_map(law, ga, work[2])
+    if rule != MAP:
+        _drop_along(phi, law.unit_velocity, ga)
+    # f+ - M f- = (eta'+ - eta'-, a+ - M a-), a+ - a- = -2 decay (eta'+ - eta'-) exactly
+    # (same positions and time): written so, a small v- is not lost to cancellation
+    w = np.empty((2 * n, 1))
+    for j in range(n):
+        w[j, 0] = deta_plus[j] - deta_minus[j]
+        w[n + j, 0] = acc_m[j] - ga[j, 0] - 2.0 * flight.decay[j] * w[j, 0]
+    if rule == HOLD:
+        size = 0.0
+        for j in range(n):
+            size += phi[j] * phi[j]
+        _drop_along(phi, size, w[:n])
+        _drop_along(phi, size, w[n:])
     ncols = jac.shape[1]
     r = np.empty(ncols)
     for k in range(ncols):
@@ -137,12 +210,11 @@ def impact_tangent(t, eta, deta_minus, deta_plus, flight, law, jac, work):
             acc += phi[j] * jac[j, k]
         r[k] = acc / v_minus
     _velocity_map(law, jac[n:], work[2])
-    for j in range(n):
-        w_pos = deta_plus[j] - deta_minus[j]
-        w_vel = acc_p[j] - ga[j, 0]
+    if rule != MAP:
+        _drop_along(phi, law.unit_velocity, jac[n:])
+    for a in range(2 * n):
         for k in range(ncols):
-            jac[j, k] += w_pos * r[k]
-            jac[n + j, k] += w_vel * r[k]
+            jac[a, k] += w[a, 0] * r[k]
 
 
 @kernel
@@ -205,18 +277,16 @@ def _gap(phi, eta):
 def tangent_run(flight, law, system, tol, t0, t1, eta, deta, events, jac, bases):
     """Propagate (eta, deta) from t0 to t1 through the events and jac <- D(flow) jac.
 
-    ``events`` (m, 2): event time and contact duration (0 for an impact; penalty: the
-    contact's duration) in (t0, t1].  Writes ``bases`` (m + 1, 1 + 2n): time and state at the
-    start of each flight (t0, then after each event).  (eta, deta) end at t1.  Returns a
-    status code (OK, GRAZING, GAP_MISMATCH, NONFINITE).
+    ``events`` (m, 2): event time in (t0, t1] and the time then spent on the stop (penalty:
+    the contact's duration; impulse and collocation: the held phase that the impact begins,
+    0 where it flies on).  Writes ``bases`` (m + 1, 1 + 2n): time and state at the start of
+    each flight (t0, then after each event).  (eta, deta) end at t1.  Returns a status code
+    (OK, GRAZING, GAP_MISMATCH, NONFINITE, DECISION_MISMATCH, RELEASE_MISMATCH).
     """
     n = eta.shape[0]
-    e1 = np.empty(n)
-    d1 = np.empty(n)
-    d_plus = np.empty(n)
-    work = np.zeros((3, n))
-    z0 = np.zeros(system.d.shape[0], dtype=np.complex128)
-    z1 = np.zeros(system.d.shape[0], dtype=np.complex128)
+    work = np.zeros((6, n))
+    e1 = work[3]
+    d1 = work[4]
     t = t0
     m = events.shape[0]
     for i in range(m + 1):
@@ -239,30 +309,98 @@ def tangent_run(flight, law, system, tol, t0, t1, eta, deta, events, jac, bases)
             v_minus += law.phi[j] * deta[j]
         if not v_minus > tol.velocity:
             return GRAZING
-        if law.code == PENALTY:
-            duration = events[i, 1]
-            stick_coordinates(eta, deta, system, z0)
-            stick_propagate(duration, t, z0, system, z1)
-            flight_state(duration, forcing_phase(flight.forcing_omega, t), eta, deta, flight,
-                         e1, d1)
-            stick_state(z1, system, e1, d1)
-            contact_tangent(duration, flight, system, jac)
-            eta[:] = e1
-            deta[:] = d1
-            t += duration
-            if abs(_gap(law.phi, eta)) > tol.gap:
-                return GAP_MISMATCH
-        else:
-            d_plus[:] = deta
-            apply_impact(law.code, d_plus, law.phi, law.unit_velocity, law.restitution,
-                         law.collocation, work[2], v_minus)
-            impact_tangent(t, eta, deta, d_plus, flight, law, jac, work)
-            deta[:] = d_plus
+        code = _at_stop(t, events[i, 1], flight, law, system, tol, eta, deta, jac, work)
+        if code != OK:
+            return code
+        t += events[i, 1]
     for a in range(jac.shape[0]):
         for k in range(jac.shape[1]):
             if not math.isfinite(jac[a, k]):
                 return NONFINITE
     return OK
+
+
+@kernel
+def _at_stop(t, duration, flight, law, system, tol, eta, deta, jac, work):
+    """The event at t (state on the stop, moving into it) and the time ``duration`` then spent
+    on it: (eta, deta) <- the state at t + duration, jac <- its Jacobian.  work: (6, n)."""
+    if law.code == PENALTY:
+        _on_stop(t, duration, flight, system, eta, deta, jac, work)
+        if abs(_gap(law.phi, eta)) > tol.gap:
+            return GAP_MISMATCH
+        return OK
+    d_plus = work[5]
+    d_plus[:] = deta
+    v_minus = 0.0
+    for j in range(eta.shape[0]):
+        v_minus += law.phi[j] * deta[j]
+    apply_impact(law.code, d_plus, law.phi, law.unit_velocity, law.restitution,
+                 law.collocation, work[2], v_minus)
+    rule = _decision(t, eta, deta, d_plus, flight, law, tol, duration > 0.0)
+    if rule < 0:
+        return DECISION_MISMATCH
+    if rule != MAP:
+        project_to_stop(eta, d_plus, law.phi, law.unit_velocity, flight.omega)
+    impact_tangent(t, eta, deta, d_plus, flight, law, rule, jac, work)
+    deta[:] = d_plus
+    if rule != HOLD:
+        return OK
+    lam = _on_stop(t, duration, flight, system, eta, deta, jac, work)
+    if not abs(lam) <= tol.force * (abs(system.l0) + abs(system.beta) + 1.0):
+        return RELEASE_MISMATCH
+    project_to_stop(eta, deta, law.phi, law.unit_velocity, flight.omega)   # as the engine
+    return OK
+
+
+@kernel
+def _decision(t, eta, deta_minus, deta_plus, flight, law, tol, held):
+    """The engine's contact decision at an impact, replayed: MAP (it bounces on), PROJECT (it
+    decides, and the force at the state put on the stop would not hold it: it flies on),
+    HOLD, or -1 where the replay disagrees with ``held`` (whether a held phase follows).
+
+    The engine decides at the impact (``holds_after_impact`` on v-, the energy before and
+    the gap's curvature after) or, after flying on, back on the stop within one certified
+    step: then from the same post-impact state, which ``held`` tells."""
+    phi = law.phi
+    u = law.unit_velocity
+    v_minus = 0.0
+    v_plus = 0.0
+    gap = -1.0
+    for j in range(phi.shape[0]):
+        v_minus += phi[j] * deta_minus[j]
+        v_plus += phi[j] * deta_plus[j]
+        gap += phi[j] * eta[j]
+    curvature = abs(gap_curvature(t, eta, deta_plus, flight, phi))
+    decides = holds_after_impact(law.restitution, v_minus,
+                                 modal_energy(eta, deta_minus, flight.omega), curvature, u,
+                                 tol.chatter_velocity, tol.penetration)
+    if not (decides or held):
+        return MAP
+    e = eta - phi * (gap / u)
+    d = deta_plus - phi * (v_plus / u)
+    holds = gap_curvature(t, e, d, flight, phi) / u > 0.0
+    if holds != held:
+        return -1
+    return HOLD if held else PROJECT
+
+
+@kernel
+def _on_stop(t, duration, flight, system, eta, deta, jac, work):
+    """(eta, deta) from t to t + duration on the stop (held beam or penalty contact: the
+    touching modes in the stop system's modes, the others in flight), jac <- its transition;
+    returns the stop system's output (contact force or penetration) at the end."""
+    z0 = np.zeros(system.d.shape[0], dtype=np.complex128)
+    z1 = np.zeros(system.d.shape[0], dtype=np.complex128)
+    e1 = work[3]
+    d1 = work[4]
+    stick_coordinates(eta, deta, system, z0)
+    stick_propagate(duration, t, z0, system, z1)
+    flight_state(duration, forcing_phase(flight.forcing_omega, t), eta, deta, flight, e1, d1)
+    stick_state(z1, system, e1, d1)
+    contact_tangent(duration, flight, system, jac)
+    eta[:] = e1
+    deta[:] = d1
+    return stick_force(t + duration, z1, system)[0]
 
 
 @kernel
