@@ -7,10 +7,13 @@
    Jacobian of the p-period map (``engine.stability.tangent`` over the run's recorded
    impacts) plus its eigenvalues, against the time of simulating the same p periods
    (``engine.run``, no audit), for p = 1 and 8; median over ``--repeats`` interleaved calls
-   of a batch each.
+   of a batch each.  The same for a sticking orbit (``STICKING``: 3 modes, R = 0.5,
+   Omega = 0.3 pi^2, settled for 200 periods: 21 chattering impacts, then held, each
+   period), whose Jacobian goes through the complete-chattering limit map.
 2. ``sweep``: the default bifurcation sweep (``bifurcation_omega``) on ``--points`` forcing
    frequencies, followed both ways, in-process (``jobs = 1``), with ``stability`` on and off,
-   interleaved; median over ``--sweeps`` runs each.
+   interleaved; median over ``--sweeps`` runs each (``--sweeps 0``: not measured, the
+   previous result file's entry is kept).
 
 Targets (issue 13): both ratios <= 1.5.  Results go to benchmarks/results/stability_cost.json.
 """
@@ -39,6 +42,9 @@ ROOT = Path(__file__).resolve().parents[1]
 SCENE = {"beam": {"modes": 4, "damping": 0.02},
          "obstacle": {"x": 0.45, "law": "impulse", "restitution": 0.8},
          "forcing": {"amplitude": 72.0, "x": 0.3, "omega": 1.3 * math.pi**2}}
+STICKING = {"beam": {"modes": 3, "damping": 0.02},
+            "obstacle": {"x": 0.45, "law": "impulse", "restitution": 0.5},
+            "forcing": {"amplitude": 72.0, "x": 0.3, "omega": 0.3 * math.pi**2}}
 
 
 def _batch(call, calls):
@@ -48,11 +54,11 @@ def _batch(call, calls):
     return (time.perf_counter() - t0) / calls
 
 
-def multiplier_cost(periods: int, repeats: int, calls: int) -> dict:
-    scene = scene_from_dict(SCENE)
+def multiplier_cost(periods: int, repeats: int, calls: int, table=None, settle=100) -> dict:
+    scene = scene_from_dict(SCENE if table is None else table)
     model = prepare(scene)
     period = 2 * math.pi / scene.forcing.omega
-    settled = run(model, scene, 100 * period, energy_audit=False)
+    settled = run(model, scene, settle * period, energy_audit=False)
     eta, deta = settled.eta, settled.deta
     act = model.active
     res = run(model, scene, periods * period, eta=eta, deta=deta, energy_audit=False)
@@ -66,12 +72,17 @@ def multiplier_cost(periods: int, repeats: int, calls: int) -> dict:
         stab.multipliers(tan.jacobian)
 
     simulate(), multipliers()
+    check = stab.tangent(model, scene, eta[act], deta[act], 0.0, periods * period,
+                         res.impacts, res.sticks)
+    if check.status != "ok":
+        raise SystemExit(f"the Jacobian is not available: {check.reason}")
     sim, mul = [], []
     for _ in range(repeats):
         sim.append(_batch(simulate, calls))
         mul.append(_batch(multipliers, calls))
     return {"periods": periods, "coupled_modes": int(act.size),
-            "impacts": int(res.impacts.shape[0]), "simulate_s": statistics.median(sim),
+            "impacts": int(res.impacts.shape[0]), "sticks": int(res.sticks.shape[0]),
+            "simulate_s": statistics.median(sim),
             "multipliers_s": statistics.median(mul),
             "ratio": statistics.median(mul) / statistics.median(sim)}
 
@@ -102,20 +113,30 @@ def main(argv=None):
                         default=ROOT / "benchmarks/results/stability_cost.json")
     args = parser.parse_args(argv)
     rows = [multiplier_cost(p, args.repeats, args.calls) for p in (1, 8)]
-    print(f"{'multipliers (4 coupled modes)':<32}{'impacts':>8}{'simulate ms':>13}"
-          f"{'multipliers ms':>16}{'ratio':>8}")
-    for r in rows:
-        print(f"{'  ' + str(r['periods']) + ' forcing period(s)':<32}{r['impacts']:>8}"
-              f"{1e3 * r['simulate_s']:>13.3f}{1e3 * r['multipliers_s']:>16.3f}{r['ratio']:>8.2f}")
-    sw = sweep_cost(args.points, args.sweeps)
-    print(f"{'sweep (bifurcation_omega)':<32}{'points':>8}{'off s':>13}{'on s':>16}{'ratio':>8}")
-    print(f"{'  jobs = 1':<32}{sw['points']:>8}{sw['off_s']:>13.3f}{sw['on_s']:>16.3f}"
-          f"{sw['ratio']:>8.2f}")
+    stuck = [multiplier_cost(p, args.repeats, args.calls, STICKING, 200) for p in (1, 8)]
+    for title, table in (("multipliers (4 coupled modes)", rows),
+                         ("sticking orbit (3 coupled modes)", stuck)):
+        print(f"{title:<34}{'impacts':>8}{'sticks':>7}{'simulate ms':>13}"
+              f"{'multipliers ms':>16}{'ratio':>8}")
+        for r in table:
+            print(f"{'  ' + str(r['periods']) + ' forcing period(s)':<34}{r['impacts']:>8}"
+                  f"{r['sticks']:>7}{1e3 * r['simulate_s']:>13.3f}"
+                  f"{1e3 * r['multipliers_s']:>16.3f}{r['ratio']:>8.2f}")
+    if args.sweeps > 0:
+        sw = sweep_cost(args.points, args.sweeps)
+        print(f"{'sweep (bifurcation_omega)':<34}{'points':>8}{'off s':>20}{'on s':>16}"
+              f"{'ratio':>8}")
+        print(f"{'  jobs = 1':<34}{sw['points']:>8}{sw['off_s']:>20.3f}{sw['on_s']:>16.3f}"
+              f"{sw['ratio']:>8.2f}")
+    else:                                          # not measured: keep the previous entry
+        previous = json.loads(args.out.read_text()) if args.out.exists() else {}
+        sw = previous.get("sweep", {})
+        sw["measured"] = sw.get("measured", previous.get("date", "unknown"))
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps({
         "date": time.strftime("%Y-%m-%d"), "machine": platform.node(), "cpus": os.cpu_count(),
         "scene": SCENE, "repeats": args.repeats, "calls": args.calls, "multipliers": rows,
-        "sweep": sw, "numpy": np.__version__}, indent=2) + "\n")
+        "sticking_scene": STICKING, "sticking": stuck, "sweep": sw, "numpy": np.__version__}, indent=2) + "\n")
 
 
 if __name__ == "__main__":

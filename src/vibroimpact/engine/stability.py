@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -45,9 +46,13 @@ STICK_START_TOL = 1e-12
 
 def tangent_tolerances(solver: Solver) -> tg.TangentTolerances:
     """The tangent pass's tolerances, with the solver's decision thresholds to replay."""
+    return _tolerances(float(solver.chatter_velocity_tol), float(solver.penetration_tol))
+
+
+@lru_cache(maxsize=32)
+def _tolerances(chatter_velocity: float, penetration: float) -> tg.TangentTolerances:
     return tg.TangentTolerances(gap=GAP_TOL, velocity=VELOCITY_TOL, force=RELEASE_TOL,
-                                chatter_velocity=float(solver.chatter_velocity_tol),
-                                penetration=float(solver.penetration_tol))
+                                chatter_velocity=chatter_velocity, penetration=penetration)
 
 
 TOLERANCES = tangent_tolerances(Solver())

@@ -55,7 +55,8 @@ from collections import namedtuple
 
 import numpy as np
 
-from ._jit import kernel
+from ._jit import inline_kernel, kernel
+from .borrowed import borrowed
 from .decisions import holds_after_impact, project_to_stop
 from .events import gap_curvature
 from .flight import flight_state, forcing_phase, modal_energy
@@ -282,7 +283,13 @@ def tangent_run(flight, law, system, tol, t0, t1, eta, deta, events, jac, bases)
     0 where it flies on).  Writes ``bases`` (m + 1, 1 + 2n): time and state at the start of
     each flight (t0, then after each event).  (eta, deta) end at t1.  Returns a status code
     (OK, GRAZING, GAP_MISMATCH, NONFINITE, DECISION_MISMATCH, RELEASE_MISMATCH).
+
+    The constants are handed on as borrowed views (borrowed.py: no reference counting per
+    call), valid because the caller's tuples outlive this call and no view is returned.
     """
+    flight = borrowed(flight)
+    law = borrowed(law)
+    system = borrowed(system)
     n = eta.shape[0]
     work = np.zeros((6, n))
     e1 = work[3]
@@ -320,7 +327,7 @@ def tangent_run(flight, law, system, tol, t0, t1, eta, deta, events, jac, bases)
     return OK
 
 
-@kernel
+@inline_kernel
 def _at_stop(t, duration, flight, law, system, tol, eta, deta, jac, work):
     """The event at t (state on the stop, moving into it) and the time ``duration`` then spent
     on it: (eta, deta) <- the state at t + duration, jac <- its Jacobian.  work: (6, n)."""
@@ -352,7 +359,7 @@ def _at_stop(t, duration, flight, law, system, tol, eta, deta, jac, work):
     return OK
 
 
-@kernel
+@inline_kernel
 def _decision(t, eta, deta_minus, deta_plus, flight, law, tol, held):
     """The engine's contact decision at an impact, replayed: MAP (it bounces on), PROJECT (it
     decides, and the force at the state put on the stop would not hold it: it flies on),
