@@ -116,6 +116,26 @@ def test_sticking_monodromy_matches_finite_differences(orbit):
     assert np.abs(smap.multipliers[0]) < 1.0
 
 
+@pytest.mark.parametrize("restitution", [0.8, 0.5])
+def test_undamped_slow_push_from_rest_matches_finite_differences(restitution):
+    """tests/test_sticking.py's slow push (F = 200, Omega = 1, undamped), its first period
+    from rest: some 60-120 impacts chattering into held phases, each released at zero force;
+    not a periodic orbit, the map over one period all the same."""
+    scene = scene_from_dict({
+        "beam": {"modes": 4, "damping": 0.0}, "obstacle": {"x": 0.5, "restitution": restitution},
+        "forcing": {"amplitude": 200.0, "x": 0.5, "omega": 1.0}})
+    model = prepare(scene)
+    eta, deta = model.eta0, model.deta0
+    res = run(model, scene, 2 * math.pi, eta=eta, deta=deta, energy_audit=False)
+    assert res.impacts.shape[0] > 50 and res.sticks.shape[0] >= 2
+    smap = stroboscopic_map(scene, eta, deta, periods=1)
+    assert smap.status == "ok", smap.reason
+    fd, counts = naive_monodromy(model, scene, eta, deta, 1, 1e-8)
+    expected = {(res.impacts.shape[0], res.sticks.shape[0])}
+    assert counts == expected, f"perturbed runs {counts} != {expected}: the check is invalid"
+    assert np.linalg.norm(smap.jacobian - fd) / np.linalg.norm(fd) <= 1e-6
+
+
 def test_finite_time_lyapunov_through_sticking(orbit):
     """The finite-time exponent over k periods of the periodic orbit is ln |M^k v| / (k T),
     M the finite-difference monodromy, v the start vector lyapunov_from_periods uses."""
