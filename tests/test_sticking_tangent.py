@@ -24,13 +24,15 @@ from vibroimpact.sweep import simulate_point
 PI2 = math.pi**2
 
 
-def sticking_scene(restitution, damping, ratio=0.3):
+def sticking_scene(restitution, damping, law="impulse"):
     """A slow forcing (0.3 omega_1) that presses the beam onto an off-centre stop for part of
     every period."""
+    obstacle = {"x": 0.45, "restitution": restitution, "law": law}
+    if law == "collocation":
+        obstacle["points"] = [0.2, 0.7]
     return scene_from_dict({
-        "beam": {"modes": 3, "damping": damping},
-        "obstacle": {"x": 0.45, "restitution": restitution},
-        "forcing": {"amplitude": 72.0, "x": 0.3, "omega": ratio * PI2}})
+        "beam": {"modes": 3, "damping": damping}, "obstacle": obstacle,
+        "forcing": {"amplitude": 72.0, "x": 0.3, "omega": 0.3 * PI2}})
 
 
 def settled(scene, periods=200):
@@ -66,17 +68,18 @@ def naive_monodromy(model, scene, eta, deta, periods, rel):
 
 
 ORBITS = {
-    # restitution, damping, periods of the orbit, relative perturbation
-    "chatter_damped": (0.5, 0.02, 1, 3e-7),     # 21 chattering impacts, then held
-    "plastic_damped": (0.0, 0.02, 1, 3e-7),     # held from two impacts, flies on from one
-    "plastic_undamped": (0.0, 0.0, 2, 1e-7),    # a period-2 orbit, six held phases
+    # restitution, damping, law, periods of the orbit, relative perturbation
+    "chatter_damped": (0.5, 0.02, "impulse", 1, 3e-7),     # 21 chattering impacts, then held
+    "plastic_damped": (0.0, 0.02, "impulse", 1, 3e-7),     # held twice, flies on once
+    "plastic_undamped": (0.0, 0.0, "impulse", 2, 1e-7),    # a period-2 orbit, six held phases
+    "collocation_plastic": (0.0, 0.02, "collocation", 1, 1e-7),   # three held phases
 }
 
 
 @pytest.fixture(scope="module", params=sorted(ORBITS))
 def orbit(request):
-    restitution, damping, periods, rel = ORBITS[request.param]
-    scene = sticking_scene(restitution, damping)
+    restitution, damping, law, periods, rel = ORBITS[request.param]
+    scene = sticking_scene(restitution, damping, law)
     model, eta, deta = settled(scene)
     span = periods * 2 * math.pi / scene.forcing.omega
     res = run(model, scene, span, eta=eta, deta=deta, energy_audit=False)
