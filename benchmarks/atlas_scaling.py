@@ -280,7 +280,7 @@ def part_kill(src, tmp, rows, points):
     count = python(src, f"""
 import json, numpy as np, xarray as xr
 with xr.open_dataset({killed!r}) as ds:
-    print(json.dumps(dict(not_run=int(np.sum(ds.status.values == -3)), points=int(ds.status.size))))
+    print(json.dumps(dict(not_run=int(np.sum(ds.status.values == -3)), in_file=int(ds.status.size))))
 """)
     start = time.perf_counter()
     subprocess.run([sys.executable, "-m", "vibroimpact", "sweep", path, "-o", killed, "--quiet",
@@ -291,6 +291,15 @@ with xr.open_dataset({killed!r}) as ds:
                      **python(src, SAME.format(a=killed, b=full))))
 
 
+class Rows(list):
+    """The table's rows, each printed as it comes (a long run shows its progress)."""
+
+    def append(self, row):
+        print("  ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}"
+                        for k, v in row.items()), flush=True)
+        super().append(row)
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--baseline", help="src/ of the tree before, measured side by side")
@@ -299,7 +308,7 @@ def main():
                                                     "backends", "kill"])
     ap.add_argument("--out", default=os.path.join(HERE, "results", "atlas_scaling.json"))
     args = ap.parse_args()
-    rows = []
+    rows = Rows()
     with tempfile.TemporaryDirectory() as tmp:
         if "load" in args.parts:
             part_load(SRC, args.baseline, tmp, rows)
@@ -313,9 +322,6 @@ def main():
             part_backends(SRC, tmp, rows, args.points)
         if "kill" in args.parts:
             part_kill(SRC, tmp, rows, max(20_000, args.points // 10))
-    for row in rows:
-        print("  ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}"
-                        for k, v in row.items()))
     result = dict(date=time.strftime("%Y-%m-%d"), machine=platform.platform(),
                   cpus=os.cpu_count(), python=platform.python_version(), rows=rows)
     os.makedirs(os.path.dirname(args.out), exist_ok=True)
