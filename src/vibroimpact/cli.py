@@ -262,8 +262,11 @@ def _add_continue_parser(sub):
                          "max_points) from start towards stop, around folds, and write the "
                          "branch with its multipliers and special points (fold, period_doubling, "
                          "neimark_sacker, grazing) to a netCDF dataset. The branch ends at a "
-                         "grazing or on leaving [start, stop]. Impulse and collocation laws, "
-                         "exact method.")
+                         "grazing or on leaving [start, stop]. With switch = \"period_doubling\" "
+                         "in [continuation], the doubled orbit is also followed from the first "
+                         "located period doubling and written beside it, OUTPUT with _period2p "
+                         "before its extension (e.g. branch.nc -> branch_period2.nc for p = 1). "
+                         "Impulse and collocation laws, exact method.")
     con.add_argument("continuation", metavar="CONT", help="continuation file (TOML), or the "
                      "name of a shipped example (see 'vibroimpact examples')")
     con.add_argument("-o", "--output", required=True, help="netCDF file to write")
@@ -286,8 +289,37 @@ def _continue(args):
         print(f"wrote {args.output}")
     if failed:
         print(f"vibroimpact: the branch ended early: {ds.attrs['end_reason']}", file=sys.stderr)
+    if spec.switch and not _continue_switched(spec, ds, args):
         return EXIT_RUN_FAILED
-    return 0
+    return EXIT_RUN_FAILED if failed else 0
+
+
+def switched_path(output: str, period: int) -> str:
+    """Where ``continue`` writes the doubled branch: OUTPUT with _period{2p} before its
+    extension."""
+    stem, ext = os.path.splitext(output)
+    return f"{stem}_period{2 * period}{ext}"
+
+
+def _continue_switched(spec, ds, args) -> bool:
+    """Follow and write the doubled branch from the first located period doubling; False
+    (with the reason on stderr) when there is none or no doubled orbit is found."""
+    from .continuation import switch_branch, write_branch
+
+    out = switched_path(args.output, spec.period)
+    start = time.perf_counter()
+    try:
+        doubled = switch_branch(ds, spec=spec)
+    except ValueError as exc:
+        print(f"vibroimpact: error: {exc}; {out} not written", file=sys.stderr)
+        return False
+    elapsed = time.perf_counter() - start
+    write_branch(doubled, out)
+    if not args.quiet:
+        print(f"switched at {doubled.attrs['switched_from']}:")
+        print(_branch_summary(doubled, elapsed))
+        print(f"wrote {out}")
+    return True
 
 
 def _branch_summary(ds, elapsed) -> str:

@@ -5,7 +5,8 @@ found at ``start`` (from ``state``, else a brute-force run) by pseudo-arclength 
 of its multi-segment shooting system (``engine.orbits``: a fixed impact sequence), around
 folds, with the multipliers of every point, and locates folds, period doublings,
 Neimark-Sacker points and grazings (the branch ends at a grazing or on leaving
-[start, stop]).  Files: ``vibroimpact continue CONT.toml -o BRANCH.nc`` (``spec.py`` says
+[start, stop]); ``switch_branch(ds)`` follows the doubled orbit from a located period
+doubling (``switch.py``).  Files: ``vibroimpact continue CONT.toml -o BRANCH.nc`` (``spec.py`` says
 what a CONT.toml holds); the Dataset: ``dataset.py``.
 """
 
@@ -16,12 +17,14 @@ import xarray as xr
 from ..scene import Scene
 from .branch import KINDS, Branch, follow
 from .dataset import KIND, branch_dataset, write_branch
-from .spec import (CONTINUATION_KEYS, ContinuationSpec, continuation_from_dict,
+from .spec import (CONTINUATION_KEYS, SWITCH_KINDS, ContinuationSpec, continuation_from_dict,
                    continuation_spec, load_continuation)
+from .switch import spec_of_branch, switch_branch
 
 __all__ = ["continuation", "run_continuation", "load_continuation", "continuation_from_dict",
            "continuation_spec", "ContinuationSpec", "branch_dataset", "write_branch", "follow",
-           "Branch", "KINDS", "KIND", "CONTINUATION_KEYS"]
+           "Branch", "KINDS", "KIND", "CONTINUATION_KEYS", "switch_branch", "spec_of_branch",
+           "SWITCH_KINDS"]
 
 
 def run_continuation(spec: ContinuationSpec) -> xr.Dataset:

@@ -62,7 +62,11 @@ DETAILS = {
     "period_doubling": "a real multiplier passes -1",
     "neimark_sacker": "a complex pair of multipliers crosses the unit circle",
     **{name: f"{name} grazing: {text}" for name, text in GRAZING_DETAIL.items()},
+    "rejoin": "the orbit's two halves meet: it rejoins the orbit of half its period at that "
+              "orbit's period doubling",
 }
+ENDS = ("bound", "rejoin", *GRAZING_DETAIL)
+"""Events that end a branch."""
 MODE_SHAPING = ("obstacle.x", "forcing.x")
 """Parameters that change which modes the engine can drop: their branches keep every mode."""
 KINDS = ("fold", "period_doubling", "neimark_sacker", "grazing")
@@ -80,6 +84,10 @@ class Point:
     iterations: int
     arclength: float = 0.0
     label: str = ""
+    halves: np.ndarray | None = None
+    """On a branch switched onto at a period doubling: the difference of the states after
+    corresponding impacts of the orbit's two halves (zero where it is the orbit doubled from,
+    traversed twice); None elsewhere."""
 
     @property
     def value(self) -> float:
@@ -106,8 +114,8 @@ class Branch:
 class ShootingSystem:
     """G(u, lambda) of one impact sequence (m impacts per p-period orbit) over the parameter."""
 
-    def __init__(self, spec: ContinuationSpec, m: int, reduce: bool):
-        self.spec, self.m, self.reduce = spec, m, reduce
+    def __init__(self, spec: ContinuationSpec, m: int, reduce: bool, doubled: bool = False):
+        self.spec, self.m, self.reduce, self.doubled = spec, m, reduce, doubled
         self._models = {}
 
     def model(self, value: float):
@@ -152,6 +160,15 @@ class ShootingSystem:
         v = orbits.impact_velocities(model, z[:-1], self.m, span)
         return (float(np.min(v, initial=math.inf)),
                 orbits.flight_clearance(model, z[:-1], self.m, span))
+
+    def halves(self, z: np.ndarray):
+        """A doubled system's difference of the states after impact k and impact k + m/2
+        (the first half of the orbit against the second); None unless ``doubled``."""
+        if not self.doubled:
+            return None
+        size = (z.size - 1) // self.m
+        u = z[:-1].reshape(self.m, size)[:, :-1]
+        return (u[:self.m // 2] - u[self.m // 2:]).ravel()
 
     def orbit(self, z: np.ndarray, iterations=0, residual=0.0) -> PeriodicOrbit:
         scene, model = self.model(float(z[-1]))
@@ -200,7 +217,8 @@ def make_point(system: ShootingSystem, z, jac, previous_t, iterations, arclength
     t = tangent(jac, previous_t)
     velocity, clearance = system.tests(z)
     return Point(z=z, t=t, orbit=system.orbit(z, iterations), velocity=velocity,
-                 clearance=clearance, iterations=iterations, arclength=arclength)
+                 clearance=clearance, iterations=iterations, arclength=arclength,
+                 halves=system.halves(z))
 
 
 def _ns_test(point: Point) -> float:
@@ -243,6 +261,9 @@ def events_between(a: Point, b: Point, lo: float, hi: float):
         fa, fb = TESTS[name](a), TESTS[name](b)
         if math.isfinite(fa) and math.isfinite(fb) and fa * fb < 0.0:
             found.append(name)
+    if a.halves is not None and float(a.halves @ b.halves) < 0.0:
+        found = [f for f in found if f != "fold"]   # the extremum of lambda where it rejoins
+        found.append("rejoin")
     if not lo <= b.value <= hi:
         found.append("bound")
     return found
@@ -324,7 +345,12 @@ def starting_point(spec: ContinuationSpec) -> tuple[ShootingSystem, Point]:
 
 def follow(spec: ContinuationSpec) -> Branch:
     """Continue the spec's orbit from ``start`` towards ``stop`` (see the module docstring)."""
-    system, point = starting_point(spec)
+    return trace(spec, *starting_point(spec))
+
+
+def trace(spec: ContinuationSpec, system: ShootingSystem, point: Point) -> Branch:
+    """The branch of ``system`` from its first ``point`` along ``point.t`` (the loop of
+    ``follow``; ``continuation.switch`` starts it on a doubled branch)."""
     lo, hi = sorted((spec.start, spec.stop))
     branch = Branch(points=[point], impacts=system.m,
                     modes=system.model(spec.start)[1].active.copy())
@@ -363,6 +389,8 @@ def _handle_events(system, branch: Branch, a: Point, b: Point, lo, hi) -> bool:
         if name == "bound":
             bound = hi if b.value > hi else lo
             test = (lambda p, bound=bound: p.value - bound)
+        elif name == "rejoin":
+            test = (lambda p: float(p.halves @ a.halves))
         else:
             test = TESTS[name]
         p, value = locate(system, a, b, test)
@@ -370,7 +398,7 @@ def _handle_events(system, branch: Branch, a: Point, b: Point, lo, hi) -> bool:
             lost.append(name)
         else:
             located.append((p.arclength, name, p, value))
-    if lost and not any(e[1] in ("bound", *GRAZING_DETAIL) for e in located):
+    if lost and not any(e[1] in ENDS for e in located):
         branch.end_reason = _lost(system.spec, lost[0], a, b)
         return True
     for _, name, p, value in sorted(located, key=lambda e: e[0]):
@@ -381,11 +409,13 @@ def _handle_events(system, branch: Branch, a: Point, b: Point, lo, hi) -> bool:
             branch.end_reason = (f"reached continuation.stop = {spec.stop:g}" if at_stop
                                  else f"came back to continuation.start = {spec.start:g}")
             return True
-        kind = "grazing" if name in GRAZING_DETAIL else name
+        kind = ("grazing" if name in GRAZING_DETAIL
+                else "period_doubling" if name == "rejoin" else name)
         p.label = kind
         branch.specials.append(Special(kind, DETAILS[name], p, value))
-        if kind == "grazing":
-            branch.end_reason = (f"grazing at {system.spec.parameter} = {p.value:.10g}: "
+        if name in ENDS:
+            what = "grazing" if kind == "grazing" else "rejoined"
+            branch.end_reason = (f"{what} at {system.spec.parameter} = {p.value:.10g}: "
                                  f"{DETAILS[name]}")
             return True
     return False
@@ -397,4 +427,4 @@ def _lost(spec: ContinuationSpec, name: str, a: Point, b: Point) -> str:
     return (f"not located: a {name.replace('_', ' ')} test function changes sign between "
             f"{spec.parameter} = {a.value:.10g} and {b.value:.10g} but no point of this branch "
             f"zeroes it (a branch point: another branch, e.g. the period-{other} orbit doubled "
-            f"from, crosses here; branch switching is not implemented)")
+            f"from, crosses here; switch_branch starts the doubled orbit at a located period doubling)")

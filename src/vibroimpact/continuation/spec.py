@@ -11,6 +11,9 @@ the field, raised before any work starts.
                                   # or one list [eta..., deta...]; default: a brute-force run
     step = 0.05                   # optional: the first arclength step (default |stop-start|/50)
     max_points = 400              # optional: the most points on the branch
+    switch = "period_doubling"    # optional: also follow the doubled orbit from the first
+                                  # located period doubling (``vibroimpact continue`` writes
+                                  # it beside the branch, BRANCH_period{2p}.nc)
 """
 
 from __future__ import annotations
@@ -26,7 +29,10 @@ from .. import scene as _sc
 from ..scene import Scene, with_value
 from ..sweep.spec import SCENE_TABLES, base_scene, check_keys, check_top_keys, fail
 
-CONTINUATION_KEYS = ("parameter", "start", "stop", "period", "state", "step", "max_points")
+CONTINUATION_KEYS = ("parameter", "start", "stop", "period", "state", "step", "max_points",
+                     "switch")
+SWITCH_KINDS = ("period_doubling",)
+"""Special points a branch can be switched at (``switch``)."""
 PARAMETER_TABLES = ("beam", "obstacle", "forcing")
 """Tables whose real-valued fields a periodic orbit depends on (solver, initial and output
 settings do not change the orbit)."""
@@ -40,7 +46,8 @@ class ContinuationSpec:
     """A validated continuation: the base scene, the parameter's dotted ``parameter`` path,
     ``start`` and ``stop`` (scene units), the orbit's ``period`` p, the starting ``state``
     ((eta, deta) over the scene's modes, or None: a brute-force run at ``start``), the first
-    arclength ``step`` and ``max_points``."""
+    arclength ``step``, ``max_points`` and ``switch`` (the special kind whose first located
+    point starts a second branch, or "")."""
 
     base: Scene
     parameter: str
@@ -50,6 +57,7 @@ class ContinuationSpec:
     state: tuple | None = None
     step: float = 0.0
     max_points: int = DEFAULT_MAX_POINTS
+    switch: str = ""
     text: str = ""
     source: str = "<continuation>"
 
@@ -109,9 +117,12 @@ def continuation_spec(base: Scene, text: str = "", source: str = "<continuation>
     max_points = _sc._integer("continuation.max_points",
                               table.get("max_points", DEFAULT_MAX_POINTS), lo=2, hi=MAX_POINTS)
     state = _state(table.get("state"), base.beam.modes)
+    switch = table.get("switch", "")
+    if switch != "":
+        switch = _sc._choice("continuation.switch", switch, SWITCH_KINDS)
     return ContinuationSpec(base=base, parameter=path, start=start, stop=stop, period=period,
-                            state=state, step=step, max_points=max_points, text=text,
-                            source=source)
+                            state=state, step=step, max_points=max_points, switch=switch,
+                            text=text, source=source)
 
 
 def _parameter(path) -> str:
