@@ -21,6 +21,7 @@ interval [start, stop].
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -394,6 +395,8 @@ def _handle_events(system, branch: Branch, a: Point, b: Point, lo, hi) -> bool:
         else:
             test = TESTS[name]
         p, value = locate(system, a, b, test)
+        if p is not None and name == "rejoin":
+            p = rejoin_point(system, p)
         if p is None:
             lost.append(name)
         else:
@@ -419,6 +422,45 @@ def _handle_events(system, branch: Branch, a: Point, b: Point, lo, hi) -> bool:
                                  f"{DETAILS[name]}")
             return True
     return False
+
+
+def rejoin_point(system: ShootingSystem, near: Point) -> Point:
+    """Where a doubled branch meets the orbit of half its period, from a point ``near`` it
+    (halves ~ 0: the locating corrector may land on that orbit, which solves the doubled
+    system too, anywhere close): that orbit's period doubling, by the secant method in the
+    parameter on its own shooting system (test det(J + I)), written back as the orbit
+    traversed twice.  ``near`` itself when the secant does not converge."""
+    spec = system.spec
+    half = ShootingSystem(dataclasses.replace(spec, period=spec.period // 2), system.m // 2,
+                          system.reduce)
+    size = (near.z.size - 1) // system.m
+    u = near.z[:half.m * size]
+    fixed = np.zeros(u.size + 1)
+    fixed[-1] = 1.0
+
+    def at(value, u):
+        out = correct(half, np.append(u, value), fixed, LOCATE_ITERATIONS)
+        if out is None:
+            return None, math.nan
+        jac = half.orbit(out[0]).jacobian
+        return out[0][:-1], float(np.linalg.det(jac + np.eye(jac.shape[0])))
+
+    x0, x1 = near.value, near.value * (1.0 + 1e-7) + 1e-12
+    (u0, f0), (u1, f1) = at(x0, u), at(x1, u)
+    for _ in range(MAX_BISECTIONS):
+        if u0 is None or u1 is None or not (math.isfinite(f1) and f1 != f0):
+            return near
+        x0, x1, u0, f0 = x1, x1 - f1 * (x1 - x0) / (f1 - f0), u1, f1
+        u1, f1 = at(x1, u0)
+        if u1 is not None and abs(x1 - x0) <= LOCATE_TOL * (1.0 + abs(x1)):
+            break
+    else:
+        return near
+    later = u1.reshape(half.m, size).copy()
+    later[:, -1] += half.span(x1)
+    z = np.concatenate([u1, later.ravel(), [x1]])
+    jac = system.residual(z)[1]
+    return make_point(system, z, jac, near.t, near.iterations, near.arclength)
 
 
 def _lost(spec: ContinuationSpec, name: str, a: Point, b: Point) -> str:

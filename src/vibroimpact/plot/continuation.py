@@ -61,7 +61,8 @@ def _draw_branch(ax, axm, ds, colour, first):
     w = ds["strobe_w"].values
     stable = ds["stable"].values == 1
     impacts = int(ds.attrs["impacts_per_orbit"])
-    what = f"{impacts}-impact" if impacts else "non-impacting"
+    what = (f"period-{ds.attrs['period']}, " if int(ds.attrs["period"]) > 1 else "") + \
+        (f"{impacts}-impact" if impacts else "non-impacting")
     for mask, ls, text in ((stable, "-", "stable"), (~stable, "--", "unstable")):
         shown = np.where(mask | np.roll(mask, 1) | np.roll(mask, -1), w, np.nan)   # joined ends
         if mask.size > 1:
@@ -152,7 +153,9 @@ def _caption(ds, branches, sweeps, values, path, window):
     over = (" Behind them, the brute-force bifurcation diagram (every stroboscopic sample "
             "w(x_i, t_n) after the transient, followed up and down in the parameter)"
             + "".join(_jumps(sweep, path, window) for sweep in sweeps) + "." if sweeps else "")
-    return (f"Periodic orbits of period {ds.attrs['period']} continued in {against} "
+    periods = sorted({int(b.attrs["period"]) for b in branches})
+    period = " and ".join(str(v) for v in periods)
+    return (f"Periodic orbits of period {period} continued in {against} "
             f"({scene_title(values, omit=(path,), tex=False)}) by pseudo-arclength "
             f"continuation of their multi-segment shooting system (fixed impact sequence). "
             f"Top: the orbit's displacement at the stop at forcing phase zero, solid where it "
