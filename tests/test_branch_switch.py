@@ -185,6 +185,22 @@ def test_bad_switches_get_one_line_errors(branches):
         assert "\n" not in str(err.value) and "None" not in str(err.value)
 
 
+def test_a_perturbation_that_falls_back_onto_the_period_one_orbit_is_refused(branches):
+    """Perturbed along the parameter instead of the eigenvector of -1, the corrector lands
+    on the period-1 orbit traversed twice (its halves equal) at every step size and sign:
+    that is an error, not a doubled branch."""
+    spec, p, _, _ = branches
+    doubling = sw.Doubling(float(p.special_omega.values[0]), p.special_eta.values[0],
+                           p.special_eta_dot.values[0], 0, "branch")
+    system, z_star, phi = sw.doubled_system(spec, doubling)
+    along = np.zeros_like(phi)
+    along[-1] = 1.0
+    with pytest.raises(ValueError, match=r"^switch: no doubled orbit found near forcing\.omega "
+                                         r"= 15\.077751.*fell back onto the period-1 orbit "
+                                         r"traversed twice$"):
+        sw.first_point(system, z_star, along, 1e-3)
+
+
 def test_cli_continue_with_switch_writes_both_branches(tmp_path, capsys):
     text = example_path("continuation_omega").read_text()
     good = tmp_path / "c.toml"
@@ -219,4 +235,5 @@ def test_figure_of_the_period_one_and_doubled_branches(branches, tmp_path):
     caption = (tmp_path / "p.txt").read_text()
     assert "period 1 and 2" in caption and "period doubling at Ω/ω₁ = 1.5331" in caption
     plot_dataset(d0, tmp_path / "d.png", dpi=50, over=[p])
+    assert "period 2 and 1" not in (tmp_path / "d.txt").read_text()
     assert (tmp_path / "d.png").stat().st_size > 0

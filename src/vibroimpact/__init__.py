@@ -10,9 +10,9 @@ from .convergence import run_convergence  # noqa: E402
 from .units import to_si  # noqa: E402
 from .engine.stability import stroboscopic_map  # noqa: E402
 from .engine.orbits import periodic_orbit  # noqa: E402
-from .continuation import continuation  # noqa: E402
+from .continuation import continuation, switch_branch  # noqa: E402
 
 __all__ = ["Scene", "load_scene", "simulate", "__version__"]
 __all__ += ["open_results", "orbit_labels", "impact_map", "displacement_field"]
 __all__ += ["run_convergence", "to_si", "stroboscopic_map", "periodic_orbit"]
-__all__ += ["continuation"]
+__all__ += ["continuation", "switch_branch"]

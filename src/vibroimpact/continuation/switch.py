@@ -38,7 +38,9 @@ one: a simple period doubling."""
 TRIES = 8
 """Halvings of the first step tried, each with either sign, before giving up."""
 DISTINCT = 0.1
-"""The corrected orbit's halves must differ by at least DISTINCT x s x |phi's states|."""
+APART = 1e-8
+"""The corrected orbit's halves must differ by at least DISTINCT x s x |phi's states| and
+APART x (1 + |z|) (the p-orbit twice: they agree to rounding)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -111,7 +113,7 @@ def first_point(system: ShootingSystem, z_star, phi, step: float) -> Point:
                 continue
             z, its, jac = out
             apart = float(np.max(np.abs(system.halves(z))))
-            if apart >= DISTINCT * s * spread:
+            if apart >= max(DISTINCT * s * spread, APART * (1.0 + np.max(np.abs(z)))):
                 return make_point(system, z, jac, sign * phi, its, 0.0)
         s *= 0.5
     raise ValueError(f"switch: no doubled orbit found near {system.spec.parameter} = "
