@@ -169,6 +169,8 @@ def test_bad_switches_get_one_line_errors(branches):
               r"^continuation\.switch = 'fold': unknown switch \(allowed: period_doubling\)$"),
              (lambda: continuation_from_dict({**data, "continuation": {**table, "switch": 2}}),
               r"^continuation\.switch = 2: must be a string"),
+             (lambda: continuation_from_dict({**data, "continuation": {**table, "switch": ""}}),
+              r"^continuation\.switch = '': unknown switch"),
              (lambda: switch_branch(p, 3), r"^special = 3: is a fold, not a period_doubling"),
              (lambda: switch_branch(p, 7), r"^special = 7: must be the index of a special"),
              (lambda: switch_branch(p, True), r"^special = True: must be the index"),

@@ -1049,6 +1049,7 @@ CONTINUATION_PLAUSIBLE = {
     "max_points": st.one_of(st.integers(-1, 5), st.sampled_from(NASTY_INTS)),
     "state": st.one_of(st.lists(st.one_of(unit(-2, 2), st.sampled_from(NASTY_FLOATS)), max_size=5),
                        st.lists(st.lists(unit(-2, 2), max_size=3), max_size=3), bad_st),
+    "switch": st.sampled_from(["period_doubling", "", "fold", "Period_Doubling", 1, True]),
 }
 assert set(CONTINUATION_PLAUSIBLE) == set(CONTINUATION_KEYS)
 CONTINUATION_FIELDS = tuple(["continuation"] + [f"continuation.{k}" for k in CONTINUATION_KEYS])
@@ -1100,3 +1101,4 @@ def test_fuzz_continuation_files(ops):
         if spec is not None:
             event("valid")
             assert spec.start != spec.stop and spec.period >= 1 and spec.max_points >= 2
+            assert spec.switch in ("", "period_doubling")

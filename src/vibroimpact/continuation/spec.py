@@ -117,9 +117,8 @@ def continuation_spec(base: Scene, text: str = "", source: str = "<continuation>
     max_points = _sc._integer("continuation.max_points",
                               table.get("max_points", DEFAULT_MAX_POINTS), lo=2, hi=MAX_POINTS)
     state = _state(table.get("state"), base.beam.modes)
-    switch = table.get("switch", "")
-    if switch != "":
-        switch = _sc._choice("continuation.switch", switch, SWITCH_KINDS)
+    switch = (_sc._choice("continuation.switch", table["switch"], SWITCH_KINDS)
+              if "switch" in table else "")
     return ContinuationSpec(base=base, parameter=path, start=start, stop=stop, period=period,
                             state=state, step=step, max_points=max_points, switch=switch,
                             text=text, source=source)
