@@ -62,11 +62,14 @@ def _build_parser():
                          "scene parameters, or a timing study of laws, methods and modes.")
     swp.add_argument("sweep", help="sweep file (TOML), or the name of a shipped example "
                      "(see 'vibroimpact examples')")
-    swp.add_argument("-o", "--output", required=True, help="netCDF file to write")
+    swp.add_argument("-o", "--output", required=True,
+                     help="netCDF file to write (a bifurcation sweep writes it as its chunks "
+                     "finish: an interrupted run leaves the finished points in it)")
     swp.add_argument("--jobs", type=_positive_int, default=None, metavar="N",
                      help="local worker processes (default 1)")
     swp.add_argument("--resume", action="store_true",
-                     help="reuse the chunks already finished in OUTPUT.parts/ (after an interrupted run)")
+                     help="continue an interrupted run: compute only the points not run yet in "
+                     "OUTPUT (timing sweeps: reuse the chunks in OUTPUT.parts/)")
     swp.add_argument("--scheduler", default=None, metavar="ADDRESS",
                      help="run on an existing Dask cluster, e.g. tcp://host:8786")
     swp.add_argument("--dask-local", type=_positive_int, default=None, metavar="N",

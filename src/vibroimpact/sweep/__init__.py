@@ -24,7 +24,7 @@ Bifurcation sweeps::
     record_periods = 50           # stroboscopic samples recorded per point
     max_period = 32               # longest orbit period looked for (default 32)
     tolerance = 1e-6              # period detection, relative (see classify_orbit)
-    chunks = 64                   # optional: work chunks ("none") or segments per chain
+    chunks = 64                   # optional: work chunks ("none"; default 8 per worker, <= 4096 points) or segments per chain
     stability = true              # Floquet multipliers and Lyapunov exponents (default true)
     [sweep.grid]                  # optional second parameter: a 2-D grid
     parameter = "forcing.amplitude"
@@ -109,21 +109,25 @@ with each other, so use ``--jobs 1`` for timings you report.
 
 Driver: the points are grouped into units of work (one point, or one continuation chain) and
 the units into chunks of about equal expected cost (cost ~ periods x T^2 x modes: low forcing
-frequencies drive more impacts per unit time).  The chunking depends only on the sweep file,
-never on the number of jobs, and every point is computed the same way in any process, so the
-dataset is bit-identical for any ``jobs`` and backend except ``wall_time``.  Continuation
-chains are cut into segments of equal expected cost; segment w of every chain runs in wave w,
-starting from the state the previous segment handed on.  Only the parent process writes
-files: each finished chunk goes to ``<output>.parts/chunk-NNNNNN.npz`` (temp file, then
-``os.replace``), with ``fingerprint.json`` (sha256 of the sweep file text, the resolved base
-scene and the package version).  ``resume=True`` loads the finished chunks after checking the
-fingerprint; a mismatch is an error, never a silent mix.
+frequencies drive more impacts per unit time): at least 8 per worker, at most 4096 points
+each.  Every point is computed the same way in any process and any chunk, so the dataset is
+bit-identical for any ``jobs``, backend and chunking except ``wall_time``.  Continuation
+chains are cut into segments of equal expected cost; a segment runs once the previous one of
+its chain has handed on its state.  Only the parent process writes files.  With ``output``, a
+bifurcation sweep creates that file at full size (every point ``not_run``, code -3) and writes
+each chunk into it as it finishes (``stream.py``): the file is its own checkpoint, and
+``resume=True`` computes just the points still ``not_run`` (after checking the file's
+``fingerprint``: sha256 of the sweep file text, the resolved base scene and the package
+version; a mismatch is an error, never a silent mix).  Timing sweeps, and sweeps run without
+``output`` but with ``checkpoint_dir``, put each finished chunk in
+``<dir>/chunk-NNNNNN.npz`` (temp file, then ``os.replace``) with ``fingerprint.json``.
 
-Distributed: ``scheduler="tcp://host:8786"`` runs the same chunks through joblib's dask
-backend on an existing cluster (every worker needs the same vibroimpact version installed:
-``pip install 'vibroimpact[dask]'`` there, then ``dask scheduler`` / ``dask worker ADDRESS
---nthreads 1`` and ``vibroimpact sweep S.toml -o OUT.nc --scheduler tcp://host:8786``);
-``dask_local=N`` starts a local cluster of N single-threaded worker processes.
+Distributed: ``scheduler="tcp://host:8786"`` submits the same chunks to an existing cluster
+(a few per worker ahead, gathered as they complete; every worker needs the same vibroimpact
+version installed: ``pip install 'vibroimpact[dask]'`` there, then ``dask scheduler`` /
+``dask worker ADDRESS --nthreads 1`` and ``vibroimpact sweep S.toml -o OUT.nc --scheduler
+tcp://host:8786``); ``dask_local=N`` starts a local cluster of N single-threaded worker
+processes.
 
 A point that raises gets status ``error`` (code -1, message in ``message``), a point whose
 state is not finite ``nonfinite``; either way the sweep goes on.
