@@ -115,6 +115,8 @@ class BatchRunner:
         self._impacts = np.empty((capacity, N_IMPACT_FIELDS))
         self._sticks = np.empty((capacity, N_STICK_FIELDS))
         self._counters = np.array(COUNTER_DEFAULTS)
+        self._max_impacts = int(scene.solver.max_impacts)
+        self._max_steps = int(scene.solver.max_steps)
 
     def _constants(self, model: Model):
         if self._model is None or model.stick is not self._model.stick or not (
@@ -131,16 +133,13 @@ class BatchRunner:
             eta=None, deta=None) -> RunResult:
         """One run from (eta, deta) (full-mode arrays; the Model's own state if None) at 0."""
         act = model.active
-        e = np.ascontiguousarray((model.eta0 if eta is None else eta)[act], dtype=np.float64)
-        d = np.ascontiguousarray((model.deta0 if deta is None else deta)[act], dtype=np.float64)
+        e = (model.eta0 if eta is None else eta)[act].astype(np.float64)      # copies
+        d = (model.deta0 if deta is None else deta)[act].astype(np.float64)
         samples = np.full((sample_times.size, 2 * act.size), np.nan)
         counters = self._counters
         counters[:] = COUNTER_DEFAULTS
-        limits = Limits(t_start=0.0, t_end=float(t_end), t_record=float(t_record),
-                        max_impacts=int(self._solver.max_impacts),
-                        max_steps=int(self._solver.max_steps))
-        out = Output(sample_times=sample_times, samples=samples, impacts=self._impacts,
-                     sticks=self._sticks, counters=counters)
+        limits = Limits(0.0, float(t_end), float(t_record), self._max_impacts, self._max_steps)
+        out = Output(sample_times, samples, self._impacts, self._sticks, counters)
         code = run_exact(*self._constants(model), limits, out, e, d)
         if code == CAPACITY:
             return run_closed_form(model, self._scene, t_end, eta=eta, deta=deta,
