@@ -67,8 +67,7 @@ class SweepFile:
                              f"{spec.n_points} points not run); rerun with --resume to "
                              "continue it, or delete it to start over")
         if resume and os.path.exists(path):
-            cls_file = SweepFile._reopen(path, spec)
-            cls_file.close()
+            SweepFile._reopen(path, spec).close()
 
     @classmethod
     def open(cls, path: str, spec: BifurcationSpec, resume: bool) -> SweepFile:
