@@ -4,6 +4,7 @@ output file as it arrives (kinds that stream; the file is then its own checkpoin
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import os
 import shutil
@@ -116,24 +117,52 @@ def _run_chunks(spec, backend, chunks, done: set, carries: dict, starts: dict, f
     bar = tqdm(total=spec.n_points, initial=initial, unit="pt", disable=not progress,
                file=sys.stderr, dynamic_ncols=True,
                desc=os.path.basename(spec.source) if spec.source else "sweep")
-    waiting = {c.id: c for c in chunks if c.id not in done}
+    waiting = _Dependencies([c for c in chunks if c.id not in done], carries)
 
     def ready():
-        out = [c for c in waiting.values()
-               if all(p[2] < 0 or p[2] in carries for p in c.pieces)]
-        for c in out:
-            del waiting[c.id]
         return [(kind.compute, work, n_modes, c.id,
                  tuple((p[0], p[1], _start_state(carries, starts, p)) for p in c.pieces))
-                for c in sorted(out, key=lambda c: -c.cost)]
+                for c in sorted(waiting.ready(), key=lambda c: -c.cost)]
 
     try:
         for cid, arrays in backend.stream(ready):
             carries[cid] = _last_carry(arrays)
+            waiting.finished(cid)
             finished(cid, arrays)
             bar.update(by_id[cid].n_points)
     finally:
         bar.close()
+
+
+class _Dependencies:
+    """The chunks still to run, each released once every chunk it starts from has finished:
+    chunks wait under the chunk they need, so a release costs its dependants, not a scan of
+    every chunk (a continuation atlas has thousands of chained segments)."""
+
+    def __init__(self, chunks, finished: dict):
+        self._released = []
+        self._unmet = {}
+        self._dependants = collections.defaultdict(list)
+        for c in chunks:
+            needs = {p[2] for p in c.pieces if p[2] >= 0 and p[2] not in finished}
+            if needs:
+                self._unmet[c.id] = needs
+                for cid in needs:
+                    self._dependants[cid].append(c)
+            else:
+                self._released.append(c)
+
+    def finished(self, cid: int) -> None:
+        for c in self._dependants.pop(cid, ()):
+            self._unmet[c.id].discard(cid)
+            if not self._unmet[c.id]:
+                del self._unmet[c.id]
+                self._released.append(c)
+
+    def ready(self) -> list:
+        """The chunks released since the last call."""
+        out, self._released = self._released, []
+        return out
 
 
 def _last_carry(arrays: dict) -> tuple | None:
