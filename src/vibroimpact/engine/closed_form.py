@@ -7,7 +7,6 @@ This is the one place that turns a Model into the driver's named constants
 
 from __future__ import annotations
 
-import math
 from functools import lru_cache
 
 import numpy as np
@@ -15,14 +14,11 @@ import numpy as np
 from ..kernels.exact import run_exact
 from ..kernels.exact_state import Law, Limits, Output, Quadrature, Stop, Tolerances
 from ..kernels.flight import Modes
-from ..kernels.records import (COUNTER_DEFAULTS, ENERGY_DAMPED, ENERGY_LOST, ENERGY_STORED,
-                               GRAZE_ITERATIONS, GRAZING_MARGIN, IMPACTS, MIN_IMPACT_VELOCITY, N_IMPACT_FIELDS,
-                               N_STICK_FIELDS, RECORDED, ROOT_ITERATIONS, SAMPLES, STEPS, STICKS,
-                               T_REACHED, WORK_FORCE)
+from ..kernels.records import COUNTER_DEFAULTS, COUNTER_NAMES, N_IMPACT_FIELDS, N_STICK_FIELDS
 from ..kernels.status import CAPACITY
 from ..kernels.stick import PackedSystem
 from ..scene import Scene
-from .drive import INITIAL_IMPACT_CAPACITY, RunResult, drive
+from .drive import INITIAL_IMPACT_CAPACITY, RunResult, drive, run_result
 from .model import Model
 
 GAUSS_LEGENDRE_MAX_NODES = 48
@@ -123,7 +119,6 @@ class BatchRunner:
                 model.modal_force is self._model.modal_force):
             self._tuples = driver_constants(model, self._scene, False)
             self._model = model
-            self._damped, self._forced = model.damped, model.forced
         modes = self._tuples[0]
         if modes.forcing_omega != model.forcing_omega:
             modes = modes._replace(forcing_omega=float(model.forcing_omega))
@@ -145,19 +140,8 @@ class BatchRunner:
             return run_closed_form(model, self._scene, t_end, eta=eta, deta=deta,
                                    t_record=t_record, sample_times=sample_times,
                                    energy_audit=False)
-        eta_full = np.zeros(model.n_modes)
-        deta_full = np.zeros(model.n_modes)
-        eta_full[act] = e
-        deta_full[act] = d
-        c = counters
-        return RunResult(
-            status=int(code), t_reached=float(c[T_REACHED]),
-            impacts=self._impacts[: int(c[RECORDED])].copy(), impacts_total=int(c[IMPACTS]),
-            sticks=self._sticks[: int(c[STICKS])].copy(), samples=samples[: int(c[SAMPLES])],
-            eta=eta_full, deta=deta_full, steps=int(c[STEPS]),
-            root_iterations=int(c[ROOT_ITERATIONS]), graze_iterations=int(c[GRAZE_ITERATIONS]),
-            min_impact_velocity=float(c[MIN_IMPACT_VELOCITY]),
-            grazing_margin=float(c[GRAZING_MARGIN]), energy_lost=float(c[ENERGY_LOST]),
-            work_force=float(c[WORK_FORCE]) if not (self._forced or self._damped) else math.nan,
-            energy_damped=math.nan if self._damped else float(c[ENERGY_DAMPED]),
-            energy_stored=float(c[ENERGY_STORED]))
+        counts = dict(zip(COUNTER_NAMES, counters.tolist()))
+        return run_result(model, int(code), counts,
+                          self._impacts[: int(counts["recorded"])].copy(),
+                          self._sticks[: int(counts["sticks"])].copy(),
+                          samples[: int(counts["samples"])], e, d, audit=False)

@@ -52,6 +52,8 @@ SUMMED_COUNTERS = ("impacts", "steps", "rejected_steps", "root_iterations", "gra
                    "energy_lost", "work_force", "energy_damped")
 """Kernel counters that add up over the resumed calls of one run."""
 _SUMMED = np.array([rec.COUNTER_NAMES.index(name) for name in SUMMED_COUNTERS])
+_IMPACTS, _STEPS, _REJECTED = (SUMMED_COUNTERS.index(name)
+                               for name in ("impacts", "steps", "rejected_steps"))
 _DEFAULTS = np.array(rec.COUNTER_DEFAULTS)
 _NO_SAMPLES = np.zeros(0)
 
@@ -85,8 +87,8 @@ def drive(model: Model, scene: Scene, call, *, eta=None, deta=None, t_start=0.0,
         stick_buf = np.empty((capacity, rec.N_STICK_FIELDS))
         counters[:] = _DEFAULTS
         code = call(e, d, t, times[k:], samples[k:], buf, stick_buf,
-                    max_impacts - int(totals[0]),
-                    solver.max_steps - int(totals[1] + totals[2]), counters)
+                    max_impacts - int(totals[_IMPACTS]),
+                    solver.max_steps - int(totals[_STEPS] + totals[_REJECTED]), counters)
         impacts.append(buf[: int(counters[rec.RECORDED])].copy())
         sticks.append(stick_buf[: int(counters[rec.STICKS])].copy())
         totals += counters[_SUMMED]
@@ -97,23 +99,34 @@ def drive(model: Model, scene: Scene, call, *, eta=None, deta=None, t_start=0.0,
         if code != st.CAPACITY:
             break
         capacity = min(4 * capacity, 1 << 24)
+    counts = dict(zip(SUMMED_COUNTERS, totals.tolist()), t_reached=t, min_impact_velocity=min_v,
+                  grazing_margin=margin, energy_stored=float(counters[rec.ENERGY_STORED]))
+    return run_result(model, int(code), counts, _joined(impacts), _joined(sticks), samples[:k],
+                      e, d, audit)
+
+
+def run_result(model: Model, code: int, counts: dict, impacts, sticks, samples, e, d,
+               audit: bool) -> RunResult:
+    """The RunResult of a run: ``counts`` the counters by name (summed over resumed calls),
+    (e, d) the end state of the active modes; the energy audit's tallies NaN where it was off
+    and had something to measure."""
     eta_full = np.zeros(model.n_modes)
     deta_full = np.zeros(model.n_modes)
-    eta_full[act] = e
-    deta_full[act] = d
-    c = dict(zip(SUMMED_COUNTERS, totals.tolist()))
+    eta_full[model.active] = e
+    deta_full[model.active] = d
     return RunResult(
-        status=int(code), t_reached=t, impacts=_joined(impacts), impacts_total=int(c["impacts"]),
-        sticks=_joined(sticks), samples=samples[:k], eta=eta_full, deta=deta_full,
-        steps=int(c["steps"]), root_iterations=int(c["root_iterations"]),
-        graze_iterations=int(c["graze_iterations"]),
-        min_impact_velocity=float(min_v), grazing_margin=float(margin),
-        energy_lost=c["energy_lost"],
-        work_force=(c["work_force"] if audit or not (model.forced or model.damped)
+        status=code, t_reached=float(counts["t_reached"]), impacts=impacts,
+        impacts_total=int(counts["impacts"]), sticks=sticks, samples=samples, eta=eta_full,
+        deta=deta_full, steps=int(counts["steps"]), root_iterations=int(counts["root_iterations"]),
+        graze_iterations=int(counts["graze_iterations"]),
+        min_impact_velocity=float(counts["min_impact_velocity"]),
+        grazing_margin=float(counts["grazing_margin"]), energy_lost=float(counts["energy_lost"]),
+        work_force=(float(counts["work_force"]) if audit or not (model.forced or model.damped)
                     else math.nan),
-        energy_damped=c["energy_damped"] if audit or not model.damped else math.nan,
-        rejected_steps=int(c["rejected_steps"]),
-        energy_stored=float(counters[rec.ENERGY_STORED]),
+        energy_damped=(float(counts["energy_damped"]) if audit or not model.damped
+                       else math.nan),
+        rejected_steps=int(counts["rejected_steps"]),
+        energy_stored=float(counts["energy_stored"]),
     )
 
 
