@@ -59,21 +59,20 @@ class SweepFile:
 
     @staticmethod
     def check(path: str, spec: BifurcationSpec, resume: bool) -> None:
-        """Refuse, before any work, what ``open`` would refuse: an unfinished run of this
-        sweep without ``resume``; with ``resume``, a file that is not one of this sweep."""
+        """Refuse, before any work, what ``open`` would: an unfinished run of this sweep
+        without ``resume``; with ``resume``, a file that is not one of this sweep's."""
         unfinished = _unfinished(path, spec)
         if unfinished is not None and not resume:
             raise ValueError(f"{path}: holds an unfinished run of this sweep ({unfinished} of "
                              f"{spec.n_points} points not run); rerun with --resume to "
                              "continue it, or delete it to start over")
         if resume and os.path.exists(path):
-            SweepFile._reopen(path, spec).close()
+            _opened(path, spec, "r").close()
 
     @classmethod
     def open(cls, path: str, spec: BifurcationSpec, resume: bool) -> SweepFile:
-        """The file to write: a new one, or with ``resume`` the unfinished file of this same
-        sweep (anything else there is refused before any work, with what to do)."""
-        cls.check(path, spec, resume)
+        """The file to write: with ``resume`` this sweep's file at ``path`` if there is one,
+        else a new one (``check`` says beforehand what would be refused)."""
         if resume and os.path.exists(path):
             return cls._reopen(path, spec)
         _create(path, spec)
@@ -82,16 +81,7 @@ class SweepFile:
 
     @classmethod
     def _reopen(cls, path: str, spec: BifurcationSpec) -> SweepFile:
-        try:
-            nc = netCDF4.Dataset(path, "a")
-        except OSError as err:
-            raise ValueError(f"--resume: {path} cannot be opened as netCDF ({one_line(err)}); "
-                             "delete it to start over") from None
-        why = _foreign(nc, spec)
-        if why:
-            nc.close()
-            raise ValueError(f"--resume: {path} {why}; delete it (or choose another -o) to "
-                             "start over")
+        nc = _opened(path, spec, "a")
         done = _flat(spec, nc.variables["status"][:]) != NOT_RUN
         return cls(path, spec, nc, done, _chain_starts(spec, nc, done))
 
@@ -114,6 +104,22 @@ class SweepFile:
     def close(self) -> None:
         if self._nc.isopen():
             self._nc.close()
+
+
+def _opened(path: str, spec: BifurcationSpec, mode: str) -> netCDF4.Dataset:
+    """The file of this sweep at ``path``, open; any other file is a ValueError for
+    ``--resume`` that says what to do."""
+    try:
+        nc = netCDF4.Dataset(path, mode)
+    except OSError as err:
+        raise ValueError(f"--resume: {path} cannot be opened as netCDF ({one_line(err)}); "
+                         "delete it to start over") from None
+    why = _foreign(nc, spec)
+    if why:
+        nc.close()
+        raise ValueError(f"--resume: {path} {why}; delete it (or choose another -o) to "
+                         "start over")
+    return nc
 
 
 def _create(path: str, spec: BifurcationSpec) -> None:
