@@ -1,7 +1,7 @@
-"""What a bifurcation sweep keeps of a run, compiled: the period of the orbit the
-stroboscopic samples repeat, and the impacts in each recorded forcing period.  Per point
-these are a few microseconds, where the same numpy code took tens (most of a short point's
-time beyond the kernel)."""
+"""What a bifurcation sweep keeps of a run, compiled: w and w' at the stop per sample, the
+impacts in each recorded forcing period, the period of the orbit the stroboscopic samples
+repeat, the last and end states (``reduce_run``, one call per point).  A few microseconds,
+where the same numpy code took tens (most of a short point's time beyond the kernel)."""
 
 from __future__ import annotations
 

@@ -21,11 +21,9 @@ from .bifurcation import BifurcationSpec, point_scene
 from .spec import ERROR, NOT_RUN
 
 
-
 def strobe_times(omega: float, transient_periods: int, record_periods: int) -> np.ndarray:
     """t = k 2 pi/omega for k = transient ... transient + record - 1 (forcing phase zero)."""
-    period = 2.0 * math.pi / omega
-    return np.arange(transient_periods, transient_periods + record_periods) * period
+    return _period_numbers(transient_periods, record_periods) * (2.0 * math.pi / omega)
 
 
 def classify_orbit(states: np.ndarray, omega: np.ndarray, max_period: int,
@@ -92,7 +90,7 @@ def _reduce_point(rows: dict, r: int, scene: Scene, model, settings: _Settings, 
     n = scene.beam.modes
     period = 2.0 * math.pi / scene.forcing.omega
     tr, rec = settings.transient_periods, settings.record_periods
-    times = _period_numbers(tr, rec) * period
+    times = strobe_times(scene.forcing.omega, tr, rec)
     eta = deta = None
     if state is not None:
         eta, deta = _fit(state[0], n), _fit(state[1], n)
