@@ -294,3 +294,31 @@ def test_a_batched_run_is_the_engines_run(index):
                 assert np.array_equal(a, b, equal_nan=True), (f.name, a, b)
             if record == 0 and index == 0:
                 assert got.impacts.shape[0] > BATCH_IMPACT_CAPACITY
+
+
+def test_the_parent_compiles_the_point_reduction_a_worker_uses():
+    """``warm_kernels`` compiles ``reduce_run`` on a dummy run: its argument types must be
+    those of a real point, or every worker compiles a second specialisation (a fresh
+    process, so that nothing else has loaded it)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    code = f"""
+import tomllib
+import numpy as np
+from vibroimpact.kernels.strobe import reduce_run
+from vibroimpact.sweep import sweep_from_dict
+from vibroimpact.sweep.kinds import SWEEP_KINDS
+from vibroimpact.sweep.points import warm_kernels
+spec = sweep_from_dict(tomllib.loads({(GRID + SCENE)!r}))
+warm_kernels(spec)
+before = len(reduce_run.signatures)
+SWEEP_KINDS["bifurcation"].compute(spec, spec.n_modes_max, ((np.arange(4), False, None),))
+print(before, len(reduce_run.signatures))
+"""
+    src = str(Path(__file__).resolve().parents[1] / "src")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env={**__import__("os").environ, "PYTHONPATH": src}, timeout=600)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["1", "1"]

@@ -15,8 +15,9 @@ from ..engine import run as run_model
 from ..engine import stability as stab
 from ..engine.closed_form import BatchRunner
 from ..kernels import status as st
+from ..kernels.records import N_IMPACT_FIELDS
 from ..kernels.strobe import PointModes, PointRows, RunView, Sampling, orbit_period, reduce_run
-from ..scene import EXACT_METHODS, Scene, with_value
+from ..scene import EXACT_METHODS, Scene
 from .bifurcation import BifurcationSpec, point_scene
 from .spec import ERROR, NOT_RUN
 
@@ -308,12 +309,21 @@ MULTIPLIER_KEYS = ("multiplier_abs", "multiplier_arg", "uncoupled_multiplier_abs
                    "uncoupled_multiplier_arg")
 
 
+def _warm_reduction() -> None:
+    """Compile ``reduce_run`` for the argument types a point gives it, on a dummy run."""
+    settings = _Settings(0, 2, 1, 1e-6, False)
+    run = RunView(np.zeros((2, 2)), np.zeros((0, N_IMPACT_FIELDS)), np.zeros(1), np.zeros(1),
+                  0.0, st.OK)
+    reduce_run(run, PointModes(np.zeros(1, dtype=np.int64), np.ones(1), np.ones(1)),
+               Sampling(1.0, 0, 2, 1, 1e-6), _point_rows(_blank_rows(settings, 1, 1)), 0)
+
+
 def warm_kernels(spec: BifurcationSpec) -> None:
     """Compile (or load) the kernels once in the parent before workers start (the first
     point's scene stands for all: a sweep changes values, not the method), the tangent
     kernels too when the sweep computes stability."""
     scene = point_scene(spec, 0)
     compile_kernels(scene)
-    simulate_point(with_value(scene, "solver.max_impacts", 4), 0, 2, 1, spec.tolerance)
+    _warm_reduction()
     if spec.stability:
         stab.compile_kernels(prepare(scene), scene)
