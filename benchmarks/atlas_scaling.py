@@ -14,7 +14,8 @@ the tree: this one, or ``--baseline`` for the tree before, side by side in one r
 - ``overhead``: the points of one 4096-point chunk through the sweep's worker function
   (``compute``), and the same points through a plain loop of the exact kernel (``run_exact``
   with prebuilt constants: what any caller pays), interleaved, medians of 5; overhead =
-  the difference per point.  Also the default path: ``vibroimpact sweep -o OUT.nc --jobs 1``
+  the difference per point; ``overhead_beyond_machine_code_us`` the same against that loop
+  calling the compiled code without numba's per-call dispatch (the sweep does that now).  Also the default path: ``vibroimpact sweep -o OUT.nc --jobs 1``
   on ``--points`` points, wall time end to end (process start and kernel loading included).
 - ``memory``: peak RSS of the client (``ru_maxrss`` of the ``vibroimpact sweep`` process)
   for 5e4 and ``--points`` points, ``--jobs 1``, output streamed to a file.
@@ -135,25 +136,39 @@ for pid in ids:
     setup.append((driver_constants(model, scene, False), model,
                   np.arange(tr, tr + nr) * period, (tr + nr) * period, tr * period))
 
-def kernel_loop():
-    for constants, m, times, t_end, t_record in setup:
-        samples = np.full((times.size, 2 * m.active.size), np.nan)
-        out = Output(sample_times=times, samples=samples,
-                     impacts=np.empty((256, rec.N_IMPACT_FIELDS)),
-                     sticks=np.empty((256, rec.N_STICK_FIELDS)),
-                     counters=np.array(rec.COUNTER_DEFAULTS))
-        limits = Limits(t_start=0.0, t_end=t_end, t_record=t_record, max_impacts=10**6,
-                        max_steps=10**8)
-        run_exact(*constants, limits, out, m.eta0[m.active].copy(), m.deta0[m.active].copy())
+def arguments(constants, m, times, t_end, t_record):
+    samples = np.full((times.size, 2 * m.active.size), np.nan)
+    out = Output(sample_times=times, samples=samples,
+                 impacts=np.empty((256, rec.N_IMPACT_FIELDS)),
+                 sticks=np.empty((256, rec.N_STICK_FIELDS)),
+                 counters=np.array(rec.COUNTER_DEFAULTS))
+    limits = Limits(t_start=0.0, t_end=t_end, t_record=t_record, max_impacts=10**6,
+                    max_steps=10**8)
+    return (*constants, limits, out, m.eta0[m.active].copy(), m.deta0[m.active].copy())
 
-kernel_loop(); compute(spec, spec.n_modes_max, pieces)
-tk, tc = [], []
+def kernel_loop():
+    for point in setup:
+        run_exact(*arguments(*point))
+
+# the machine code alone: numba's per-call type dispatch (~8 us here) counted as overhead
+import numba
+machine = run_exact
+def machine_loop():
+    for point in setup:
+        machine(*arguments(*point))
+
+kernel_loop()
+machine = run_exact.get_overload(tuple(numba.typeof(a) for a in arguments(*setup[0])))
+compute(spec, spec.n_modes_max, pieces)
+tk, tm, tc = [], [], []
 for _ in range(5):
     t = time.perf_counter(); kernel_loop(); tk.append(time.perf_counter() - t)
+    t = time.perf_counter(); machine_loop(); tm.append(time.perf_counter() - t)
     t = time.perf_counter(); compute(spec, spec.n_modes_max, pieces); tc.append(time.perf_counter() - t)
 n = len(ids)
-k, c = statistics.median(tk) / n, statistics.median(tc) / n
-print(json.dumps(dict(points=n, kernel_us=k * 1e6, chunk_us=c * 1e6, overhead_us=(c - k) * 1e6)))
+k, m, c = (statistics.median(x) / n for x in (tk, tm, tc))
+print(json.dumps(dict(points=n, kernel_us=k * 1e6, chunk_us=c * 1e6, overhead_us=(c - k) * 1e6,
+                      machine_code_us=m * 1e6, overhead_beyond_machine_code_us=(c - m) * 1e6)))
 """
 
 CLI = """

@@ -14,6 +14,8 @@ import xarray as xr
 
 from vibroimpact import scene as sc
 from vibroimpact.engine import PointModels, prepare
+from vibroimpact.engine.direct import fingerprint
+from vibroimpact.kernels.strobe import PointModes, RunView
 from vibroimpact.sweep import plan_chunks, run_sweep, sweep_from_dict
 from vibroimpact.sweep.kinds import SWEEP_KINDS
 from vibroimpact.sweep.planning import CHUNKS_PER_WORKER, MAX_CHUNK_POINTS
@@ -269,6 +271,17 @@ BATCH_SCENES = [
 ]
 
 
+def point_reduction_arguments(res, model):
+    return (RunView(res.samples, res.impacts, res.eta, res.deta, res.t_reached, res.status),
+            PointModes(model.active, model.phi_impact, model.omega))
+
+
+REDUCTION_TYPES = fingerprint((
+    RunView(np.zeros((2, 4)), np.zeros((0, 3)), np.zeros(2), np.zeros(2), 0.0, 0),
+    PointModes(np.arange(2), np.ones(2), np.ones(2))))
+"""The types of a dummy run like the one the parent compiles ``reduce_run`` on."""
+
+
 @pytest.mark.parametrize("index", range(len(BATCH_SCENES)))
 def test_a_batched_run_is_the_engines_run(index):
     """The sweep's fast path (constants built once, buffers reused; past 256 recorded impacts it
@@ -286,12 +299,21 @@ def test_a_batched_run_is_the_engines_run(index):
             model = models.get(point)
             period = 2 * math.pi / omega
             times = np.arange(record, periods) * period
-            got = runner.run(model, periods * period, record * period, times)
             want = run(model, point, periods * period, t_record=record * period,
                        sample_times=times, energy_audit=False)
-            for f in dataclasses.fields(want):
-                a, b = getattr(got, f.name), getattr(want, f.name)
-                assert np.array_equal(a, b, equal_nan=True), (f.name, a, b)
+            frozen = times.copy()
+            frozen.flags.writeable = False
+            strided = np.repeat(times, 2)[::2]
+            # the runner calls the driver's machine code by the sample times' type: each
+            # type of array a caller may pass must reach code compiled for it
+            for given in (times, frozen, strided, times):
+                got = runner.run(model, periods * period, record * period, given)
+                for f in dataclasses.fields(want):
+                    a, b = getattr(got, f.name), getattr(want, f.name)
+                    assert np.array_equal(a, b, equal_nan=True), (f.name, a, b)
+                # the sweep calls the point reduction's machine code for one set of types
+                # (points._REDUCE): every batched run, refused to drive or not, has them
+                assert fingerprint(point_reduction_arguments(got, model)) == REDUCTION_TYPES
             if record == 0 and index == 0:
                 assert got.impacts.shape[0] > BATCH_IMPACT_CAPACITY
 

@@ -312,10 +312,10 @@ def test_nan_point_is_recorded_as_nonfinite(monkeypatch, small_spec):
     target = small_spec.axes[0].values[1]
 
     def poisoned(model, scene, *args):
-        res = real(model, scene, *args)
+        res, batched = real(model, scene, *args)
         if scene.forcing.omega == target:
             res.samples[2:] = np.nan
-        return res
+        return res, batched
 
     monkeypatch.setattr(points, "_run", poisoned)
     ds = run_sweep(small_spec, jobs=1)

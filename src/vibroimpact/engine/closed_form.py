@@ -18,6 +18,7 @@ from ..kernels.records import COUNTER_DEFAULTS, COUNTER_NAMES, N_IMPACT_FIELDS, 
 from ..kernels.status import CAPACITY
 from ..kernels.stick import PackedSystem
 from ..scene import Scene
+from .direct import DirectCalls, fingerprint
 from .drive import INITIAL_IMPACT_CAPACITY, RunResult, drive, run_result
 from .model import Model
 
@@ -101,7 +102,10 @@ class BatchRunner:
 
     Energy audit off, samples at the given times, impacts before ``t_record`` counted, not
     recorded.  A run that fills the impact buffer is done again through ``run_closed_form``,
-    so every result is ``engine.run``'s, bit for bit."""
+    so every result is ``engine.run``'s, bit for bit.  The driver is called without numba's
+    per-call dispatch (``DirectCalls``): the runner builds every argument but the constants
+    itself, and takes the sample times as the one type it compiles for (C-contiguous,
+    writable float64, copied otherwise), so the constants' fingerprint is the key."""
 
     def __init__(self, scene: Scene):
         self._scene = scene
@@ -113,11 +117,13 @@ class BatchRunner:
         self._counters = np.array(COUNTER_DEFAULTS)
         self._max_impacts = int(scene.solver.max_impacts)
         self._max_steps = int(scene.solver.max_steps)
+        self._driver = DirectCalls(run_exact)
 
     def _constants(self, model: Model):
         if self._model is None or model.stick is not self._model.stick or not (
                 model.modal_force is self._model.modal_force):
             self._tuples = driver_constants(model, self._scene, False)
+            self._types = fingerprint(self._tuples)
             self._model = model
         modes = self._tuples[0]
         if modes.forcing_omega != model.forcing_omega:
@@ -128,6 +134,9 @@ class BatchRunner:
             eta=None, deta=None) -> RunResult:
         """One run from (eta, deta) (full-mode arrays; the Model's own state if None) at 0."""
         act = model.active
+        if not (sample_times.dtype == np.float64 and sample_times.flags.c_contiguous
+                and sample_times.flags.writeable):
+            sample_times = np.array(sample_times, dtype=np.float64)   # the one type compiled
         e = (model.eta0 if eta is None else eta)[act].astype(np.float64)      # copies
         d = (model.deta0 if deta is None else deta)[act].astype(np.float64)
         samples = np.full((sample_times.size, 2 * act.size), np.nan)
@@ -135,7 +144,8 @@ class BatchRunner:
         counters[:] = COUNTER_DEFAULTS
         limits = Limits(0.0, float(t_end), float(t_record), self._max_impacts, self._max_steps)
         out = Output(sample_times, samples, self._impacts, self._sticks, counters)
-        code = run_exact(*self._constants(model), limits, out, e, d)
+        constants = self._constants(model)       # (re)sets the key when the Model changes
+        code = self._driver.call(self._types, *constants, limits, out, e, d)
         if code == CAPACITY:
             return run_closed_form(model, self._scene, t_end, eta=eta, deta=deta,
                                    t_record=t_record, sample_times=sample_times,

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from functools import cached_property
 
 import numpy as np
 
@@ -50,9 +51,10 @@ class Model:
     exponent: float = 1.0        # penalty: force K d^exponent (1: linear, 1.5: Hertz)
     contact_damping: float = 0.0  # penalty: Hunt-Crossley factor (force K d^e (1 + c d'))
 
-    @property
+    @cached_property
     def damped(self) -> bool:
-        """Modal damping on: the energy audit has dissipation to integrate."""
+        """Modal damping on: the energy audit has dissipation to integrate (kept: a sweep's
+        point asks it of every run)."""
         return bool(self.decay.max() > 0.0)
 
     @property
@@ -157,8 +159,26 @@ class PointModels:
 
     def __init__(self):
         self._built: dict = {}
+        self._seen: dict = {}
 
     def get(self, scene: Scene) -> Model:
+        f = scene.forcing
+        # a sweep's points share the tables it does not sweep: found by identity first (the
+        # tables are kept with the Model, so their ids stay theirs), else by value
+        seen = (id(scene.beam), id(scene.obstacle), id(scene.initial), f.amplitude, f.x,
+                f.omega > 0.0)
+        found = self._seen.get(seen)
+        if found is None:
+            if len(self._seen) >= 4 * POINT_MODELS:
+                self._seen.clear()
+            found = self._seen[seen] = (self._by_value(scene), scene.beam, scene.obstacle,
+                                        scene.initial)
+        model = found[0]
+        if model.forcing_omega != f.omega:
+            model = _with_forcing_omega(model, float(f.omega))
+        return model
+
+    def _by_value(self, scene: Scene) -> Model:
         f = scene.forcing
         key = (scene.beam, scene.obstacle, scene.initial, f.amplitude, f.x, f.omega > 0.0)
         model = self._built.get(key)
@@ -166,8 +186,7 @@ class PointModels:
             if len(self._built) >= POINT_MODELS:
                 self._built.clear()
             model = self._built[key] = prepare(scene)
-        if model.forcing_omega != f.omega:
-            model = _with_forcing_omega(model, float(f.omega))
+            model.damped       # cached before the copies below share the Model's fields
         return model
 
 

@@ -14,6 +14,7 @@ from ..engine import PointModels, compile_kernels, prepare
 from ..engine import run as run_model
 from ..engine import stability as stab
 from ..engine.closed_form import BatchRunner
+from ..engine.direct import DirectCalls
 from ..kernels import status as st
 from ..kernels.records import N_IMPACT_FIELDS
 from ..kernels.strobe import PointModes, PointRows, RunView, Sampling, orbit_period, reduce_run
@@ -96,16 +97,21 @@ def _reduce_point(rows: dict, r: int, scene: Scene, model, settings: _Settings, 
     if state is not None:
         eta, deta = _fit(state[0], n), _fit(state[1], n)
         model = _model_for_state(model, scene, eta, deta)
-    res = _run(model, scene, (tr + rec) * period, tr * period, times, eta, deta, runners)
+    res, batched = _run(model, scene, (tr + rec) * period, tr * period, times, eta, deta,
+                        runners)
     act = model.active
     na = act.size
     samples = res.samples
     k = samples.shape[0]
-    status = reduce_run(RunView(samples, res.impacts, res.eta, res.deta, res.t_reached,
-                                res.status),
-                        PointModes(act, model.phi_impact, model.omega),
-                        Sampling(period, tr, rec, settings.max_period, settings.tolerance),
-                        _point_rows(rows) if reduced is None else reduced, r)
+    run = RunView(samples, res.impacts, res.eta, res.deta, res.t_reached, res.status)
+    modes = PointModes(act, model.phi_impact, model.omega)
+    sampling = Sampling(float(period), int(tr), int(rec), int(settings.max_period),
+                        float(settings.tolerance))
+    if reduced is not None and batched:     # every argument of one type: see _REDUCE
+        status = _REDUCE.call(None, run, modes, sampling, reduced, r)
+    else:
+        status = reduce_run(run, modes, sampling, _point_rows(rows) if reduced is None
+                            else reduced, r)
     rows["impacts_total"][r] = res.impacts_total
     p = int(rows["orbit_period"][r])
     if settings.stability:
@@ -126,15 +132,22 @@ def _reduce_point(rows: dict, r: int, scene: Scene, model, settings: _Settings, 
     return (eta, deta) if state is not None else None
 
 
+_REDUCE = DirectCalls(reduce_run)
+"""``reduce_run`` of a batched run into a chunk's rows, called directly: the rows are
+``_blank_rows``', the run a ``BatchRunner``'s, the modes a Model's and the sampling built
+above, all of one type whatever the point (``tests/test_stream.py`` checks the runs')."""
+
+
 def _run(model, scene: Scene, t_end: float, t_record: float, times, eta, deta, runners):
-    """The point's run: through the chunk's ``BatchRunner`` for the closed-form methods."""
+    """The point's run, and whether the chunk's ``BatchRunner`` made it (the closed-form
+    methods)."""
     if runners is None or scene.solver.method not in EXACT_METHODS:
         return run_model(model, scene, t_end, eta=eta, deta=deta, t_record=t_record,
-                         sample_times=times, energy_audit=False)
+                         sample_times=times, energy_audit=False), False
     runner = runners.get(scene.solver)
     if runner is None:
         runner = runners[scene.solver] = BatchRunner(scene)
-    return runner.run(model, t_end, t_record, times, eta=eta, deta=deta)
+    return runner.run(model, t_end, t_record, times, eta=eta, deta=deta), True
 
 
 STABLE_FLAGS = {-1: "unknown", 0: "unstable", 1: "stable"}
