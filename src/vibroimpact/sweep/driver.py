@@ -11,7 +11,6 @@ import shutil
 import sys
 
 import numpy as np
-import xarray as xr
 from tqdm import tqdm
 
 from .backends import Backend
@@ -19,7 +18,8 @@ from .checkpoints import Checkpoints, checkpoint_dir_for
 from .datasets import write_sweep
 from .kinds import SWEEP_KINDS
 from .spec import SweepSpec, fail
-from .stream import SweepFile
+from .stream import SweepFile, open_output
+from .zarr_store import is_zarr
 
 
 def run_sweep(spec: SweepSpec, *, jobs: int = 1, checkpoint_dir: str | None = None,
@@ -28,7 +28,8 @@ def run_sweep(spec: SweepSpec, *, jobs: int = 1, checkpoint_dir: str | None = No
     """Run a sweep and return its Dataset (bifurcation or timing).
 
     ``jobs``: local worker processes (joblib/loky; 1 = in this process).  ``scheduler`` /
-    ``dask_local``: run on a Dask cluster instead.  ``output``: write the netCDF file there —
+    ``dask_local``: run on a Dask cluster instead.  ``output``: write the netCDF file there
+    (a bifurcation sweep's path ending in ``.zarr``: a zarr store, the ``zarr`` extra) —
     a bifurcation sweep writes each chunk into it as the chunk finishes (the client holds a
     few chunks, whatever the number of points; a killed run leaves a valid file whose
     unfinished points have status ``not_run``, and ``resume`` computes just those) and
@@ -45,6 +46,9 @@ def run_sweep(spec: SweepSpec, *, jobs: int = 1, checkpoint_dir: str | None = No
     if scheduler is not None and dask_local is not None:
         raise ValueError("--scheduler and --dask-local cannot be combined")
     kind = SWEEP_KINDS[spec.kind]
+    if output is not None and is_zarr(output) and not kind.streams:
+        raise ValueError(f"-o {os.fspath(output)}: zarr output is for bifurcation sweeps "
+                         f"(they stream); a {spec.kind} sweep writes netCDF")
     if output is not None and kind.streams:
         return _streamed(spec, os.fspath(output), resume, jobs, scheduler, dask_local, progress)
     if output is not None:
@@ -93,7 +97,7 @@ def _streamed(spec, output, resume, jobs, scheduler, dask_local, progress):
                         initial=int(np.sum(sink.done)))
         finally:
             sink.close()
-    return xr.open_dataset(output)
+    return open_output(output)
 
 
 def _warm(spec, jobs, scheduler, dask_local):
