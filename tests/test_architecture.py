@@ -15,7 +15,7 @@ MAX_KERNEL_PARAMETERS = 12
 KERNEL_DECORATORS = {"kernel", "inline_kernel", "njit", "jit"}
 LAZY_IMPORTERS = {"cli"}
 """Modules allowed to import package modules inside functions (the CLI keeps --help fast)."""
-OPTIONAL = {"matplotlib", "dask", "distributed"}
+OPTIONAL = {"matplotlib", "dask", "distributed", "zarr"}
 """Optional dependencies: imported where used, so the core installs and runs without them."""
 LAYERS = {
     "kernels": 0, "_version": 0, "compiling": 0,

@@ -186,3 +186,54 @@ def test_the_regions_of_a_chunk_cover_its_points_once_in_place(text):
             d, i, j = unflat(spec, int(p))
             assert seen[d, i, j] == p
         assert np.sum(seen >= 0) == pid.size
+
+
+def _points_done(path) -> int:
+    """Points with a status other than not_run in a store another process is writing."""
+    import zarr
+
+    try:
+        return int(np.sum(zarr.open_group(path, mode="r", use_consolidated=False)["status"][...]
+                          != -3))
+    except (OSError, ValueError, KeyError):
+        return 0
+
+
+def test_the_cli_resumes_a_killed_zarr_run(tmp_path, capsys):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from test_cli_sweep import KILL_SWEEP, SCENE, run_cli, write
+    from vibroimpact.sweep import load_sweep
+
+    sweep = write(tmp_path, KILL_SWEEP + SCENE)
+    out = str(tmp_path / "out.zarr")
+    proc = subprocess.Popen([sys.executable, "-m", "vibroimpact.cli", "sweep", sweep, "-o", out,
+                             "--jobs", "1", "--quiet"], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and proc.poll() is None:
+            if os.path.isdir(out) and _points_done(out) > 0:
+                break
+            time.sleep(0.01)
+        assert proc.poll() is None, proc.stderr.read().decode()
+        proc.send_signal(signal.SIGKILL)
+    finally:
+        proc.wait()
+    with xr.open_zarr(out, consolidated=True) as killed:     # valid, with the finished points
+        flags = dict(zip(killed.status.attrs["flag_values"],
+                         killed.status.attrs["flag_meanings"].split()))
+        names = np.array([flags[int(c)] for c in killed.status.values])
+        assert 1 <= np.sum(names == "ok") and 1 <= np.sum(names == "not_run") < names.size
+        assert np.all(np.isnan(killed.strobe_w.values[names == "not_run"]))
+        assert np.all(np.isfinite(killed.strobe_w.values[names == "ok"]))
+    code, _, err = run_cli(capsys, "sweep", sweep, "-o", out, "--quiet")
+    assert code == 2 and "unfinished run of this sweep" in err
+    code, _, err = run_cli(capsys, "sweep", sweep, "-o", out, "--resume", "--quiet")
+    assert code == 0, err
+    with xr.open_zarr(out) as resumed:
+        xr.testing.assert_identical(_as_netcdf_reads(resumed).drop_vars("wall_time"),
+                                    run_sweep(load_sweep(sweep)).drop_vars("wall_time"))

@@ -64,7 +64,8 @@ def _build_parser():
                      "(see 'vibroimpact examples')")
     swp.add_argument("-o", "--output", required=True,
                      help="netCDF file to write (a bifurcation sweep writes it as its chunks "
-                     "finish: an interrupted run leaves the finished points in it)")
+                     "finish: an interrupted run leaves the finished points in it; a name "
+                     "ending in .zarr: a zarr store, pip install 'vibroimpact[zarr]')")
     swp.add_argument("--jobs", type=_positive_int, default=None, metavar="N",
                      help="local worker processes (default 1)")
     swp.add_argument("--resume", action="store_true",
@@ -108,13 +109,13 @@ def _positive_int(text):
     return value
 
 
-def _check_output_path(path, option="-o"):
+def _check_output_path(path, option="-o", store=False):
     directory = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(directory):
         raise ValueError(f"{option} {path}: directory {directory!r} does not exist")
     if not os.access(directory, os.W_OK):
         raise ValueError(f"{option} {path}: directory {directory!r} is not writable")
-    if os.path.isdir(path):
+    if os.path.isdir(path) and not store:
         raise ValueError(f"{option} {path}: is a directory, expected a file name")
 
 
@@ -205,6 +206,7 @@ def _run_summary(ds, elapsed) -> str:
 def _sweep(args):
     from .examples import resolve
     from .sweep import SWEEP_KINDS, checkpoint_dir_for, load_sweep, run_sweep
+    from .sweep.zarr_store import is_zarr
 
     if args.jobs is not None and (args.scheduler is not None or args.dask_local is not None):
         raise ValueError("--jobs cannot be combined with --scheduler/--dask-local "
@@ -212,7 +214,7 @@ def _sweep(args):
     if args.scheduler is not None and args.dask_local is not None:
         raise ValueError("--scheduler and --dask-local cannot be combined")
     spec = load_sweep(resolve(args.sweep, "sweep"))
-    _check_output_path(args.output)
+    _check_output_path(args.output, store=is_zarr(args.output))
     start = time.perf_counter()
     try:
         ds = run_sweep(spec, jobs=args.jobs or 1, output=args.output, resume=args.resume,

@@ -7,7 +7,8 @@ metadata and the coordinates are written, every data chunk reads as its array's 
 which is the not-run value (NaN, ``status = not_run``, ...).  Each finished chunk is written
 by xarray's region writes, a rectangle of points at a time; a storage chunk spans whole rows
 of the first parameter (``stream._storage_chunks``), so only the first and last row of a
-sweep's chunk are read back and merged.  The metadata is consolidated after each chunk, so
+sweep's chunk are read back and merged.  The metadata is consolidated at the creation (the
+arrays' metadata never changes; the group's attributes are rewritten with it), so
 ``xarray.open_zarr`` reads one document.  zarr and dask are optional (the ``zarr`` extra).
 """
 
@@ -80,8 +81,7 @@ class ZarrStore:
 
         if not os.path.isdir(path):
             raise NotADirectoryError("not a directory")
-        return cls(path, zarr.open_group(path, mode="r+" if writable else "r",
-                                         use_consolidated=False))
+        return cls(path, zarr.open_group(path, mode="r+" if writable else "r"))
 
     @staticmethod
     def open_dataset(path: str) -> xr.Dataset:
@@ -116,16 +116,13 @@ class ZarrStore:
         xr.Dataset(variables).to_zarr(self.path, region=region, mode="r+", consolidated=False)
 
     def set_attr(self, name: str, value) -> None:
+        """One atomic write of the group's document, its consolidated metadata kept (the
+        group was opened from it): a kill never leaves a store without it."""
         self._group.attrs[name] = value
 
     def flush(self) -> None:
-        """Consolidate the metadata (the group's attributes changed); chunk files are
-        written atomically by zarr, so there is nothing else to flush."""
-        import zarr
-
-        with warnings.catch_warnings():
-            warnings.filterwarnings("ignore", "Consolidated metadata")
-            zarr.consolidate_metadata(self.path)
+        """Nothing to do: zarr writes each chunk file and document atomically, and the
+        arrays' metadata, consolidated at the creation, never changes."""
 
     def close(self) -> None:
         """Nothing is held open between writes."""
