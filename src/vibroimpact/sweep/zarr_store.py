@@ -113,7 +113,9 @@ class ZarrStore:
         return np.asarray(self._group[name][index])
 
     def write(self, region: dict, variables: dict) -> None:
-        xr.Dataset(variables).to_zarr(self.path, region=region, mode="r+", consolidated=False)
+        """xarray's region write; ``consolidated=True`` opens the store from its consolidated
+        metadata (listing the arrays took a third of the write) and consolidates it again."""
+        xr.Dataset(variables).to_zarr(self.path, region=region, mode="r+", consolidated=True)
 
     def set_attr(self, name: str, value) -> None:
         """One atomic write of the group's document, its consolidated metadata kept (the
