@@ -21,6 +21,8 @@ the tree: this one, or ``--baseline`` for the tree before, side by side in one r
 - ``client``: what the client does per point on a cluster: the pickled size of a chunk's
   result (what travels back), and the time to write it into the file of a 1e6-point sweep
   (and that file's creation).
+- ``client_zarr`` (not in the default parts): the same write into a zarr store (``-o
+  OUT.zarr``) against netCDF, on 5e4 points with the chunks of 1 and 64 workers and on 1e6.
 - ``backends``: ``--jobs 1``, ``--jobs 2``, ``--dask-local 1`` and ``--dask-local 2`` on
   ``--points`` points, and whether the jobs 2 and dask-local 2 files are identical
   (``wall_time`` aside).
@@ -224,7 +226,7 @@ spec = load_sweep({path!r})
 t = time.perf_counter()
 sink = SweepFile.open({out!r}, spec, False)
 create = time.perf_counter() - t
-chunks = plan_chunks(spec, 64)
+chunks = plan_chunks(spec, {workers})
 compute = SWEEP_KINDS["bifurcation"].compute
 arrays = [compute(spec, spec.n_modes_max, tuple((p[0], p[1], None) for p in c.pieces))
           for c in chunks[:6]]
@@ -234,7 +236,7 @@ for a in arrays:
     t = time.perf_counter(); sink.write(a); times.append(time.perf_counter() - t)
 sink.close()
 n = int(np.mean([a["pid"].size for a in arrays]))
-print(json.dumps(dict(points=spec.n_points, create_file_s=create, chunk_points=n,
+print(json.dumps(dict(points=spec.n_points, workers={workers}, create_file_s=create, chunk_points=n,
                       result_bytes_per_point=statistics.median(sizes) / n,
                       write_us_per_point=statistics.median(times) / n * 1e6)))
 """
@@ -247,7 +249,22 @@ def part_client(src, tmp, rows):
     with open(path, "w") as fh:
         fh.write(sweep_text(1000, 1000))
     rows.append(dict(part="client", tree="this",
-                     **python(src, CLIENT.format(path=path, out=os.path.join(tmp, "c.nc")))))
+                     **python(src, CLIENT.format(path=path, out=os.path.join(tmp, "c.nc"),
+                                                 workers=64))))
+
+
+def part_client_zarr(src, tmp, rows):
+    """The client's write per point, netCDF against zarr (``-o OUT.zarr``), on a 50 000-point
+    grid (1000 x 50) with the chunks planned for 1 and for 64 workers, and on the 1e6-point
+    grid of ``client`` (64 workers)."""
+    for n1, n2, workers in ((1000, 50, 1), (1000, 50, 64), (1000, 1000, 64)):
+        path = os.path.join(tmp, f"client_{n1}x{n2}.toml")
+        with open(path, "w") as fh:
+            fh.write(sweep_text(n1, n2))
+        for ext in ("nc", "zarr"):
+            out = os.path.join(tmp, f"c_{n1}x{n2}_{workers}.{ext}")
+            rows.append(dict(part="client_zarr", tree="this", format=ext, **python(
+                src, CLIENT.format(path=path, out=out, workers=workers))))
 
 
 def part_backends(src, tmp, rows, points):
@@ -316,6 +333,8 @@ def main():
             part_overhead(SRC, args.baseline, tmp, rows, args.points)
         if "client" in args.parts:
             part_client(SRC, tmp, rows)
+        if "client_zarr" in args.parts:
+            part_client_zarr(SRC, tmp, rows)
         if "memory" in args.parts:
             part_memory(SRC, tmp, rows, args.points)
         if "backends" in args.parts:
