@@ -246,19 +246,17 @@ def _points_done(path):
         return 0
 
 
-def test_resume_after_sigkill(tmp_path, capsys, monkeypatch):
-    monkeypatch.setenv("HDF5_USE_FILE_LOCKING", "FALSE")    # read while the run writes
-    sweep = write(tmp_path, KILL_SWEEP + SCENE)
-    out_nc = str(tmp_path / "out.nc")
-    n_points = load_sweep(sweep).n_points
+def sigkill_once(sweep, output, started, timeout=120):
+    """Run ``vibroimpact sweep SWEEP -o OUTPUT`` in a process and SIGKILL it as soon as
+    ``started()`` (some points are in the output)."""
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    proc = subprocess.Popen([sys.executable, "-m", "vibroimpact.cli", "sweep", sweep, "-o", out_nc,
+    proc = subprocess.Popen([sys.executable, "-m", "vibroimpact.cli", "sweep", sweep, "-o", output,
                              "--jobs", "1", "--quiet"], stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE, env=env)
     try:
-        deadline = time.monotonic() + 120
+        deadline = time.monotonic() + timeout
         while time.monotonic() < deadline and proc.poll() is None:
-            if os.path.exists(out_nc) and _points_done(out_nc) > 0:
+            if started():
                 break
             time.sleep(0.01)
         assert proc.poll() is None, proc.stderr.read().decode()
@@ -266,6 +264,14 @@ def test_resume_after_sigkill(tmp_path, capsys, monkeypatch):
     finally:
         proc.wait()
     assert proc.returncode == -signal.SIGKILL
+
+
+def test_resume_after_sigkill(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("HDF5_USE_FILE_LOCKING", "FALSE")    # read while the run writes
+    sweep = write(tmp_path, KILL_SWEEP + SCENE)
+    out_nc = str(tmp_path / "out.nc")
+    n_points = load_sweep(sweep).n_points
+    sigkill_once(sweep, out_nc, lambda: os.path.exists(out_nc) and _points_done(out_nc) > 0)
     with xr.open_dataset(out_nc) as killed:          # a valid file with the finished points
         flags = dict(zip(killed.status.attrs["flag_values"].tolist(),
                          killed.status.attrs["flag_meanings"].split()))

@@ -200,29 +200,12 @@ def _points_done(path) -> int:
 
 
 def test_the_cli_resumes_a_killed_zarr_run(tmp_path, capsys):
-    import signal
-    import subprocess
-    import sys
-    import time
-
-    from test_cli_sweep import KILL_SWEEP, SCENE, run_cli, write
+    from test_cli_sweep import KILL_SWEEP, SCENE, run_cli, sigkill_once, write
     from vibroimpact.sweep import load_sweep
 
     sweep = write(tmp_path, KILL_SWEEP + SCENE)
     out = str(tmp_path / "out.zarr")
-    proc = subprocess.Popen([sys.executable, "-m", "vibroimpact.cli", "sweep", sweep, "-o", out,
-                             "--jobs", "1", "--quiet"], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE)
-    try:
-        deadline = time.monotonic() + 120
-        while time.monotonic() < deadline and proc.poll() is None:
-            if os.path.isdir(out) and _points_done(out) > 0:
-                break
-            time.sleep(0.01)
-        assert proc.poll() is None, proc.stderr.read().decode()
-        proc.send_signal(signal.SIGKILL)
-    finally:
-        proc.wait()
+    sigkill_once(sweep, out, lambda: os.path.isdir(out) and _points_done(out) > 0)
     with xr.open_zarr(out, consolidated=True) as killed:     # valid, with the finished points
         flags = dict(zip(killed.status.attrs["flag_values"],
                          killed.status.attrs["flag_meanings"].split()))

@@ -133,16 +133,16 @@ class SweepFile:
 
     def write(self, arrays: dict) -> None:
         """Write one finished chunk's points (status last) and flush the output."""
-        rows = bifurcation_rows(self.spec, arrays)
         order = np.argsort(arrays["pid"], kind="stable")
         pid = np.asarray(arrays["pid"])[order]
+        rows = {n: (v.dims[1:], v.values[order])         # by point id
+                for n, v in bifurcation_rows(self.spec, arrays).items()}
         dims = point_dims(self.spec)
         regions = _regions(self.spec, pid)
         for names in ([n for n in rows if n != "status"], ["status"]):
             for region in regions:
                 self._store.write(dict(zip(dims, region.index)), {
-                    n: xr.Variable(dims + rows[n].dims[1:], region.block(rows[n].values[order]))
-                    for n in names})
+                    n: xr.Variable(dims + rows[n][0], region.block(rows[n][1])) for n in names})
         for code, count in status_counts(arrays["status"]).items():
             self._counts[code] = self._counts.get(code, 0) + count
         self._counts[NOT_RUN] -= pid.size
