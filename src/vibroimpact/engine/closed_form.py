@@ -49,14 +49,23 @@ def modal_tables(model: Model):
 
 
 def driver_constants(model: Model, scene: Scene, audit: bool, audit_quadrature: bool = False):
-    """(modes, packed, stop, law, tolerances, quadrature): the named tuples ``run_exact``
-    takes for a Model and the scene's solver settings (the Model's arrays, shared: kernels
-    only read them).  ``audit_quadrature``: the audit's flight segments by Gauss-Legendre
-    quadrature instead of in closed form (the tests' cross-check)."""
+    """(modes, packed_held, packed_contact, stop, law, tolerances, quadrature): the named
+    tuples ``run_exact`` takes for a Model and the scene's solver settings (the Model's
+    arrays, shared: kernels only read them).  The Model's held-beam or contact system goes
+    to the slot of its law, None to the other, and the quadrature is None without the audit:
+    those types choose the driver's specialisation (kernels/exact.py).
+    ``audit_quadrature``: the audit's flight segments by Gauss-Legendre quadrature instead of
+    in closed form (the tests' cross-check)."""
     solver = scene.solver
-    gl_x, gl_w = gauss_legendre_table() if audit else (np.zeros((0, 0)),) * 2
+    modes, packed = modal_tables(model)
+    quadrature = None
+    if audit:
+        gl_x, gl_w = gauss_legendre_table()
+        quadrature = Quadrature(nodes=gl_x, weights=gl_w, closed_form=not audit_quadrature)
     return (
-        *modal_tables(model),
+        modes,
+        None if model.penalty else packed,
+        packed if model.penalty else None,
         Stop(phi=model.phi_impact, unit_velocity=float(model.unit_velocity)),
         Law(code=int(model.law_code), restitution=float(model.restitution),
             collocation=model.collocation, penalty=model.penalty,
@@ -65,7 +74,7 @@ def driver_constants(model: Model, scene: Scene, audit: bool, audit_quadrature: 
                    chatter_velocity=float(solver.chatter_velocity_tol),
                    grazing_window=float(solver.grazing_window),
                    scan_dt=float(solver.dt) if solver.method == "scan" else 0.0),
-        Quadrature(nodes=gl_x, weights=gl_w, closed_form=not audit_quadrature),
+        quadrature,
     )
 
 
@@ -75,15 +84,14 @@ def run_closed_form(model: Model, scene: Scene, t_end: float, *, eta=None, deta=
     """Run ``exact`` (or ``scan``) from (eta, deta) at t_start to t_end; see ``engine.run``
     (``audit_quadrature``: see ``driver_constants``)."""
     audit = scene.solver.energy_audit if energy_audit is None else bool(energy_audit)
-    modes, packed, stop, law, tolerances, quadrature = driver_constants(model, scene, audit,
-                                                                        audit_quadrature)
+    constants = driver_constants(model, scene, audit, audit_quadrature)
 
     def call(e, d, t, times, samples, buf, stick_buf, impacts_left, steps_left, counters):
         limits = Limits(t_start=float(t), t_end=float(t_end), t_record=float(t_record),
                         max_impacts=int(impacts_left), max_steps=int(steps_left))
         out = Output(sample_times=times, samples=samples, impacts=buf, sticks=stick_buf,
                      counters=counters)
-        return run_exact(modes, packed, stop, law, tolerances, quadrature, limits, out, e, d)
+        return run_exact(*constants, limits, out, e, d)
 
     return drive(model, scene, call, eta=eta, deta=deta, t_start=t_start,
                  sample_times=sample_times, max_impacts=max_impacts, audit=audit)

@@ -105,8 +105,13 @@ AUDIT_ROWS = 10   # flight_table rows: omega, a, omega_d, b, inv1, inv2, dist1, 
 
 
 @kernel
-def audit_tables(flight, system):
-    """The ``AuditTables`` of a call."""
+def audit_tables(flight, system, quad):
+    """The ``AuditTables`` of a call; without an audit (``quad`` None) tables with no columns,
+    and none of the tables' code compiled (the test of the argument is pruned by type)."""
+    if quad is None:
+        return AuditTables(np.zeros((AUDIT_ROWS, 0), dtype=np.complex128),
+                           np.zeros((AUDIT_ROWS, 0), dtype=np.complex128),
+                           np.zeros((1, 0), dtype=np.complex128))
     table = flight_table(flight)
     free = table.copy()
     for j in range(free.shape[1]):

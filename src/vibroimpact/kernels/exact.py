@@ -56,23 +56,25 @@ from .stop_events import decide_contact, enter_contact, impact, leave_contact, r
 
 
 @kernel
-def run_exact(modes, packed, stop, law, tol, quad, limits, out, eta, deta):
+def run_exact(modes, packed_held, packed_contact, stop, law, tol, quad, limits, out, eta, deta):
     """Simulate from (eta, deta) at limits.t_start up to limits.t_end or a stopping status.
 
     On return ``eta``/``deta`` hold the state at the time reached (``counters[T_REACHED]``),
     ``impacts[:counters[RECORDED]]`` the recorded impacts (those at t >= t_record; under the
     penalty law one row per contact), ``sticks[:counters[STICKS]]`` the sticking intervals
-    and ``samples[:counters[SAMPLES]]`` the modal state (eta, eta') at ``sample_times``.  With
-    a Gauss-Legendre table in ``quad`` it also integrates the work of the force and the
-    damping dissipation (the energy audit); a 0 x 0 table skips it.  ``tol.scan_dt > 0``
-    replaces the certified flight and on-stop steps by fixed steps of that length with only a
-    sign test at their ends (the ``scan`` method).
+    and ``samples[:counters[SAMPLES]]`` the modal state (eta, eta') at ``sample_times``.
+    ``packed_held`` is the held-beam system of the impulse and collocation laws,
+    ``packed_contact`` the contact system of the penalty law; the other one is None.  With a
+    ``Quadrature`` in ``quad`` it also integrates the work of the force and the damping
+    dissipation (the energy audit); None: no audit.  ``tol.scan_dt > 0`` replaces the
+    certified flight and on-stop steps by fixed steps of that length with only a sign test at
+    their ends (the ``scan`` method).
     """
-    owned = _setup(modes, packed, eta, deta)
+    owned = _setup(modes, packed_held, packed_contact, quad, eta, deta)
     flight, system, buf, tables = borrowed(owned)
     stop = borrowed(stop)
     law = borrowed(law)
-    quad = borrowed(quad)
+    gl = borrowed(quad)      # a new name: the tests below must see the argument itself
     out = borrowed(out)
     counters = out.counters
     for i in range(rec.N_COUNTERS):
@@ -86,8 +88,9 @@ def run_exact(modes, packed, stop, law, tol, quad, limits, out, eta, deta):
     held = Held(t_start, 0.0, 0.0, 0.0, t_start)
     contact = Contact(t_start, 0.0, 0.0, 0.0, 0.0, 0.0)
     bounces = Bounces(-math.inf, -math.inf)
-    audit = Audit(quad.nodes.shape[0] > 0 and (flight.forced or flight.decay.max() > 0.0),
-                  t_start, 0, 0.0, 0.0)
+    audit = Audit(False, t_start, 0, 0.0, 0.0)
+    if quad is not None:
+        audit = Audit(flight.forced or flight.decay.max() > 0.0, t_start, 0, 0.0, 0.0)
     # k and phase typed int64 from the start (a literal start value would have the
     # functions they are passed to compiled twice, once for the literal)
     k = write_flight_samples(np.int64(0), t_start, base, flight, out)
@@ -115,50 +118,53 @@ def run_exact(modes, packed, stop, law, tol, quad, limits, out, eta, deta):
                 break
             if samples_due(k, t_event, out):
                 k = write_flight_samples(k, t_event, base, flight, out)
-            if audit.on:
+            if quad is not None and audit.on:
                 audit = audit_to(audit, t_event, phase, base, t_event, flight, system,
-                                 quad, buf, limits.max_steps - steps, tables)
-            if law.penalty:
+                                 gl, buf, limits.max_steps - steps, tables)
+            if packed_held is not None:
+                base, point, bounces, phase, status = impact(flight, stop, law, tol, limits,
+                                                             buf, out, point, bounces, t_event)
+            if packed_contact is not None:
                 base, point, contact = enter_contact(flight, stop, system, buf, out, point,
                                                      t_event)
                 phase = CONTACT
-            else:
-                base, point, bounces, phase, status = impact(flight, stop, law, tol, limits,
-                                                             buf, out, point, bounces, t_event)
-        elif phase == DECISION:
-            decisions = point.decisions + 1
-            status = decision_status(decisions, counters[rec.STICKS], out.sticks.shape[0])
-            if status != st.OK:
-                break
-            if audit.on:
-                audit = audit_to(audit, point.t, phase, base, point.t, flight, system,
-                                 quad, buf, limits.max_steps - steps, tables)
-            base, point, held, phase = decide_contact(flight, stop, law, system, buf, out,
-                                                      point, bounces, held, decisions)
-        elif phase == HELD:
-            point, held, t_event, y_event, phase, status = held_step(
-                system, tol, flight.time_scale, t_end, buf, counters, point, held)
-            if status == st.OK and samples_due(k, t_event, out):
-                k = write_stop_samples(k, t_event, base, flight, system, held.start, buf, out)
-        elif phase == RELEASE:
-            if audit.on:
-                audit = audit_to(audit, t_event, phase, base, held.start, flight, system,
-                                 quad, buf, limits.max_steps - steps, tables)
-            base, point, phase = release(flight, stop, system, t_end, buf, out, base, point,
-                                         held, t_event, y_event)
-        elif phase == CONTACT:
-            point, contact, t_event, y_event, phase, status = contact_step(
-                system, tol, flight.time_scale, t_end, buf, counters, point, contact)
-            if status == st.OK and samples_due(k, t_event, out):
-                k = write_stop_samples(k, t_event, base, flight, system, contact.start, buf,
-                                       out)
-        else:                  # EXIT
-            if audit.on:
-                audit = audit_to(audit, t_event, phase, base, contact.start, flight, system,
-                                 quad, buf, limits.max_steps - steps, tables)
-            base, point, phase, status = leave_contact(flight, stop, law, system, limits, buf,
-                                                       out, base, point, contact, t_event,
-                                                       y_event)
+        elif packed_held is not None:          # on the stop, impulse or collocation law
+            if phase == DECISION:
+                decisions = point.decisions + 1
+                status = decision_status(decisions, counters[rec.STICKS], out.sticks.shape[0])
+                if status != st.OK:
+                    break
+                if quad is not None and audit.on:
+                    audit = audit_to(audit, point.t, phase, base, point.t, flight, system,
+                                     gl, buf, limits.max_steps - steps, tables)
+                base, point, held, phase = decide_contact(flight, stop, law, system, buf, out,
+                                                          point, bounces, held, decisions)
+            elif phase == HELD:
+                point, held, t_event, y_event, phase, status = held_step(
+                    system, tol, flight.time_scale, t_end, buf, counters, point, held)
+                if status == st.OK and samples_due(k, t_event, out):
+                    k = write_stop_samples(k, t_event, base, flight, system, held.start, buf,
+                                           out)
+            else:              # RELEASE
+                if quad is not None and audit.on:
+                    audit = audit_to(audit, t_event, phase, base, held.start, flight, system,
+                                     gl, buf, limits.max_steps - steps, tables)
+                base, point, phase = release(flight, stop, system, t_end, buf, out, base,
+                                             point, held, t_event, y_event)
+        elif packed_contact is not None:       # on the stop, penalty law
+            if phase == CONTACT:
+                point, contact, t_event, y_event, phase, status = contact_step(
+                    system, tol, flight.time_scale, t_end, buf, counters, point, contact)
+                if status == st.OK and samples_due(k, t_event, out):
+                    k = write_stop_samples(k, t_event, base, flight, system, contact.start,
+                                           buf, out)
+            else:              # EXIT
+                if quad is not None and audit.on:
+                    audit = audit_to(audit, t_event, phase, base, contact.start, flight,
+                                     system, gl, buf, limits.max_steps - steps, tables)
+                base, point, phase, status = leave_contact(flight, stop, law, system, limits,
+                                                           buf, out, base, point, contact,
+                                                           t_event, y_event)
         if status != st.OK:
             break
 
@@ -169,11 +175,11 @@ def run_exact(modes, packed, stop, law, tol, quad, limits, out, eta, deta):
         # stopped early while on the stop: report the state there
         on_stop_state(t_a, base, flight, system, t_stop, buf.z_base, buf.z_trial, buf.eta,
                       buf.deta)
-    if audit.on and t_a > audit.done:
-        audit = audit_to(audit, t_a, phase, base, t_stop, flight, system, quad, buf,
+    if quad is not None and audit.on and t_a > audit.done:
+        audit = audit_to(audit, t_a, phase, base, t_stop, flight, system, gl, buf,
                          limits.max_steps - steps, tables)
     stored = 0.0
-    if law.penalty and on_stop:
+    if packed_contact is not None and on_stop:
         pen = dot(stop.phi, buf.eta) - 1.0
         stored = 0.5 * law.stiffness * pen * pen if pen > 0.0 else 0.0
     final = owned[2]        # ``owned`` in use up to here: the borrowed views live as long
@@ -190,14 +196,17 @@ def run_exact(modes, packed, stop, law, tol, quad, limits, out, eta, deta):
 
 
 @inline_kernel
-def _setup(modes, packed, eta, deta):
+def _setup(modes, packed_held, packed_contact, quad, eta, deta):
     """(Flight, StopSystem, Buffers, AuditTables) of a call starting from (eta, deta)."""
     flight = flight_model(modes)
-    system = stick_model(packed, modes.forcing_omega, modes.forced)
+    if packed_held is not None:
+        system = stick_model(packed_held, modes.forcing_omega, modes.forced)
+    if packed_contact is not None:
+        system = stick_model(packed_contact, modes.forcing_omega, modes.forced)
     n = eta.shape[0]
     m = system.d.shape[0]
     buf = Buffers(eta.copy(), deta.copy(), eta.copy(), deta.copy(), np.empty(n), np.empty(n),
                   np.empty(n), np.empty(n), np.empty(n), np.zeros(m, dtype=np.complex128),
                   np.zeros(m, dtype=np.complex128), np.zeros(m, dtype=np.complex128),
                   np.zeros(m, dtype=np.complex128))
-    return flight, system, buf, audit_tables(flight, system)
+    return flight, system, buf, audit_tables(flight, system, quad)

@@ -36,9 +36,9 @@ Tolerances = namedtuple("Tolerances", ["penetration", "time_rtol", "chatter_velo
 > 0: fixed steps of that length with a sign test at their ends (the ``scan`` method)."""
 
 Quadrature = namedtuple("Quadrature", ["nodes", "weights", "closed_form"])
-"""The energy audit's Gauss-Legendre table: row n-1 holds n nodes and weights on [0, 1];
-(0, 0) tables: no audit.  closed_form: flight segments in closed form (audit.py), else by the
-quadrature too (the tests' cross-check)."""
+"""The energy audit's Gauss-Legendre table: row n-1 holds n nodes and weights on [0, 1]
+(without an audit the driver gets None in its place).  closed_form: flight segments in
+closed form (audit.py), else by the quadrature too (the tests' cross-check)."""
 
 Limits = namedtuple("Limits", ["t_start", "t_end", "t_record", "max_impacts", "max_steps"])
 """One driver call: from t_start to t_end, recording impacts at t >= t_record, stopping after
