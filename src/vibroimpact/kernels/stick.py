@@ -35,12 +35,17 @@ phi_j(x_i) != 0), Q, eta* and the output's l0 and beta."""
 
 StopSystem = namedtuple("StopSystem", ["d", "g0", "g1", "c", "v", "vinv", "duhamel", "touching",
                                        "basis", "eta_star", "l0", "beta", "forcing_omega",
-                                       "forced"])
+                                       "forced", "stiff"])
 """The beam on the stop as the kernels use it (``stick_model``): the diagonal system
 z' = d z + g0 + g1 sin(Omega t) and its output lam = l0 + Re(c . z) + beta sin(Omega t);
 V and V^-1 (rows: 2m held coordinates s; columns: the r modes z); ``duhamel`` rows 2q, 2q+1 =
 1/(d - i w) and |d - i w| for w = 0, Omega, -Omega; ``touching`` (1.0 where phi_j(x_i) != 0),
-``basis`` Q and ``eta_star`` map z to eta; Omega and whether the beam is forced."""
+``basis`` Q and ``eta_star`` map z to eta; Omega and whether the beam is forced; ``stiff``
+the index of the stiff mode (``stiff_mode``: the penalty spring's own oscillation, which
+stiff_contact.py treats in closed form), -1 where no mode stands out."""
+
+STIFF_SEPARATION = 2.0
+"""The stiff mode is one whose |d| is at least this many times every other mode's."""
 
 
 @kernel
@@ -63,7 +68,51 @@ def stick_model(packed, forcing_omega, forced):
             if diff != 0.0:
                 consts[2 * r, k] = 1.0 / diff
     return StopSystem(d, g0, g1, c, v, vinv, consts, packed.touching, packed.basis,
-                      packed.eta_star, packed.l0, packed.beta, forcing_omega, forced)
+                      packed.eta_star, packed.l0, packed.beta, forcing_omega, forced,
+                      stiff_mode(d, forcing_omega))
+
+
+@kernel
+def stiff_mode(d, forcing_omega):
+    """Index of the mode whose |d| is STIFF_SEPARATION times every other's, oscillating
+    (Im d > 0) and far from the forcing frequency (|d^2 + Omega^2| >= |d|^2 / 2, so its forced
+    response has the plain steady state of ``stiff_forced``); -1 if there is none."""
+    if d.shape[0] == 0:
+        return np.int64(-1)
+    k = 0
+    for j in range(d.shape[0]):
+        if abs(d[j]) > abs(d[k]):
+            k = j
+    for j in range(d.shape[0]):
+        if j != k and STIFF_SEPARATION * abs(d[j]) > abs(d[k]):
+            return np.int64(-1)
+    dk = d[k]
+    if not dk.imag > 0.0 or abs(dk * dk + forcing_omega * forcing_omega) < 0.5 * abs(dk) ** 2:
+        return np.int64(-1)
+    return np.int64(k)
+
+
+@kernel
+def stiff_forced(sin_t, cos_t, system):
+    """The steady forced response of the stiff mode at t (sin_t, cos_t = sin, cos(Omega t)):
+    z_p = g1 (-d sin - Omega cos) / (d^2 + Omega^2), which solves z' = d z + g1 sin(Omega t)."""
+    if not system.forced:
+        return 0.0 + 0.0j
+    k = system.stiff
+    d = system.d[k]
+    w = system.forcing_omega
+    return system.g1[k] * (-d * sin_t - w * cos_t) / (d * d + w * w)
+
+
+@kernel
+def stiff_forced_size(system):
+    """A bound on |z_p| (``stiff_forced``) at every t: |g1| (|d| + Omega) / |d^2 + Omega^2|."""
+    if not system.forced:
+        return 0.0
+    k = system.stiff
+    d = system.d[k]
+    w = system.forcing_omega
+    return abs(system.g1[k]) * (abs(d) + w) / abs(d * d + w * w)
 
 
 @kernel
@@ -153,6 +202,63 @@ def stick_force_bound(z, system, horizon):
         m += abs(c[k]) * (ad * ad * (offset + abs(g1[k]) * horizon) + ad * abs(g1[k])
                           + abs(g1[k]) * forcing_omega)
     return m
+
+
+@kernel
+def stick_soft_bounds(z, system, horizon):
+    """(M2, M4) >= (|r''|, |r''''|) over [t, t + horizon] for the soft remainder r = lam minus
+    the stiff mode's free oscillation (stiff_contact.py): every other mode and the stiff
+    mode's steady forced response z_p.
+
+    As in stick_force_bound: y = z + g0/d obeys y' = d y + g1 sin(Omega t), so
+    y^(n) = d^n y + g1 sum_{i<n} d^(n-1-i) Omega^i sin^(i)(Omega t), and |y| grows at most by
+    |g1| H; z_p^(n) has modulus Omega^n |z_p|."""
+    d = system.d
+    g1 = system.g1
+    c = system.c
+    consts = system.duhamel
+    w = system.forcing_omega
+    w2 = w * w
+    stiff = system.stiff
+    m2 = abs(system.beta) * w2
+    m4 = m2 * w2
+    for k in range(d.shape[0]):
+        if k == stiff:
+            continue
+        ad = abs(d[k])
+        ad2 = ad * ad
+        ag = abs(g1[k])
+        y = abs(z[k] + system.g0[k] * consts[0, k]) + ag * horizon
+        ck = abs(c[k])
+        m2 += ck * (ad2 * y + ag * (ad + w))
+        m4 += ck * (ad2 * ad2 * y + ag * (ad + w) * (ad2 + w2))
+    if stiff >= 0:
+        zp = abs(c[stiff]) * stiff_forced_size(system)
+        m2 += zp * w2
+        m4 += zp * w2 * w2
+    return m2, m4
+
+
+@kernel
+def stick_soft_rates(sin_t, cos_t, z, zp, system):
+    """(r2, r3): the second and third derivatives at t (sin_t, cos_t = sin, cos(Omega t)) of the
+    soft remainder (stick_soft_bounds), exact from z2 = d z1 + g1 Omega cos and
+    z3 = d z2 - g1 Omega^2 sin for every mode but the stiff one, whose z_p (zp) stands in."""
+    d = system.d
+    g1 = system.g1
+    c = system.c
+    w = system.forcing_omega
+    stiff = system.stiff
+    r2 = -system.beta * w * w * sin_t
+    r3 = -system.beta * w * w * w * cos_t
+    for k in range(d.shape[0]):
+        zk = zp if k == stiff else z[k]
+        z1 = d[k] * zk + system.g0[k] + g1[k] * sin_t
+        z2 = d[k] * z1 + g1[k] * w * cos_t
+        z3 = d[k] * z2 - g1[k] * w * w * sin_t
+        r2 += (c[k] * z2).real
+        r3 += (c[k] * z3).real
+    return r2, r3
 
 
 @kernel
