@@ -12,6 +12,7 @@ from . import status as st
 from ._jit import inline_kernel, kernel
 from .events import MAX_GRAZE_ITERATIONS, MAX_ROOT_ITERATIONS, newton_bisect_step, quadratic_step
 from .exact_state import CONTACT, EXIT, HELD, RELEASE, Contact, Held, Point, on_stop_state
+from .stiff_contact import stiff_step
 from .stick import (stick_force, stick_force_bound, stick_force_noise, stick_force_rates,
                     stick_propagate)
 
@@ -47,12 +48,27 @@ def contact_step(system, tol, time_scale, t_end, buf, counters, point, contact):
 
     CONTACT: the penetration g stays positive over the step, point and contact advanced.
     EXIT: g falls to zero at t_event (or the run ends there), buf.z_trial at t_event.  The
-    deepest point of the contact is refined where the step passes it.
+    deepest point of the contact is refined where the step passes it.  Where the contact has
+    a stiff mode, that mode in closed form with a Taylor bound on the rest only
+    (stiff_contact.py) certifies a step; where it brackets the exit it also locates the exit
+    and the deepest point (K = 1e12: the whole contact in one step and one propagation, the
+    exit checked on g by _zero_crossing's test).  Otherwise the step is the longer of that one
+    and the Taylor bound of all modes (_step_end); both are certified, so either is.
     """
     t_a = point.t
     g_a = contact.depth
     dg_a = contact.rate
-    t_b = _step_end(t_a, g_a, dg_a, point.step, t_end, system, tol, buf.z)
+    t_b = t_a
+    located = False
+    u_m = -1.0
+    g_m = -math.inf
+    if system.stiff >= 0 and not tol.scan_dt > 0.0:
+        t_b, located, u_m, g_m = stiff_step(t_a, g_a, dg_a, point.step, t_end, system, tol, buf.z)
+    if not located:
+        t_taylor = _step_end(t_a, g_a, dg_a, point.step, t_end, system, tol, buf.z)
+        if t_taylor > t_b:
+            t_b = t_taylor
+            g_m = -math.inf    # u_m (of a shorter step) only a first guess
     g_b, dg_b, status = _propagate(t_b, contact.start, system, buf)
     if status != st.OK:
         return point, contact, t_a, g_b, CONTACT, status
@@ -61,23 +77,43 @@ def contact_step(system, tol, time_scale, t_end, buf, counters, point, contact):
     g_lo = g_a
     if dg_a > 0.0 and (dg_b <= 0.0 or g_b < 0.0):
         # the deepest point of the contact lies in [t_a, t_b]
-        t_m, g_m, its = refine_contact_maximum(t_a, t_b, dg_a, dg_b, contact.start, system,
-                                               buf.z_base, buf.z_scratch)
-        counters[rec.GRAZE_ITERATIONS] += its
+        if g_m > -math.inf:
+            t_m = t_a + u_m
+        else:
+            guess = (t_a - dg_a * (t_b - t_a) / (dg_b - dg_a) if dg_b < 0.0
+                     else 0.5 * (t_a + t_b))
+            if 0.0 < u_m < t_b - t_a:
+                guess = t_a + u_m
+            t_m, g_m, its = refine_contact_maximum(guess, t_a, t_b, contact.start, system,
+                                                   buf.z_base, buf.z_scratch)
+            counters[rec.GRAZE_ITERATIONS] += its
         deepest = max(deepest, g_m)
         lo = t_m
         g_lo = g_m
-    t_hit, g_b, dg_b, its = _zero_crossing(lo, g_lo, dg_a, t_b, g_b, dg_b, contact.start, system,
-                                           tol, time_scale, buf)
-    counters[rec.ROOT_ITERATIONS] += its
+    if located and _at_root(t_b, g_b, dg_b, system, tol, time_scale, buf):
+        t_hit = t_b
+    else:
+        t_hit, g_b, dg_b, its = _zero_crossing(lo, g_lo, dg_a, t_b, g_b, dg_b, contact.start,
+                                               system, tol, time_scale, buf)
+        counters[rec.ROOT_ITERATIONS] += its
+        if g_b >= 0.0 and t_hit == t_b and not (t_b >= t_end):
+            _accept(buf)
+            return (Point(t_b, point.gap, point.rate, t_b - t_a, point.leaving, point.decisions),
+                    Contact(contact.start, g_b, dg_b, max(deepest, g_b), contact.velocity,
+                            contact.energy),
+                    t_hit, g_b, CONTACT, st.OK)
     deepest = max(deepest, g_b)
-    if g_b >= 0.0 and t_hit == t_b and not (t_b >= t_end):
-        _accept(buf)
-        return (Point(t_b, point.gap, point.rate, t_b - t_a, point.leaving, point.decisions),
-                Contact(contact.start, g_b, dg_b, deepest, contact.velocity, contact.energy),
-                t_hit, g_b, CONTACT, st.OK)
     return (point, Contact(contact.start, g_a, dg_a, deepest, contact.velocity, contact.energy),
             t_hit, g_b, EXIT, st.OK)
+
+
+@inline_kernel
+def _at_root(t, lam, dlam, system, tol, time_scale, buf):
+    """Whether t (buf.z_trial there) is a root of lam by _zero_crossing's own test: lam at its
+    rounding level or Newton's step below time_rtol (|t| + time_scale)."""
+    if abs(lam) <= tol.time_rtol * (abs(t) + time_scale) * abs(dlam):
+        return True
+    return abs(lam) <= stick_force_noise(buf.z_trial, system)
 
 
 @kernel
@@ -95,14 +131,13 @@ def write_stop_samples(k, t_limit, base, flight, system, t_start, buf, out):
 
 
 @kernel
-def refine_contact_maximum(lo, hi, dg_lo, dg_hi, t_s, system, z0, zt):
-    """Deepest penetration in [lo, hi] of a contact whose g' > 0 at lo (Newton on g' with
-    bisection; g' <= 0 at hi or g < 0 there); returns (time, g there, evaluations).  (g has no
-    direct forcing term: the contact system's beta is 0.)
+def refine_contact_maximum(x, lo, hi, t_s, system, z0, zt):
+    """Deepest penetration in [lo, hi] of a contact whose g' > 0 at lo (Newton on g' from x
+    with bisection; g' <= 0 at hi or g < 0 there); returns (time, g there, evaluations).
+    (g has no direct forcing term: the contact system's beta is 0.)
 
     g near its maximum is flat: a time error dt changes it by g'' dt^2 / 2, so stopping at
     dt = 1e-8 (hi - lo) leaves ~1e-16 of g_max."""
-    x = lo - dg_lo * (hi - lo) / (dg_hi - dg_lo) if dg_hi < 0.0 else 0.5 * (lo + hi)
     xtol = 1e-8 * (hi - lo)
     g = -math.inf
     for it in range(MAX_GRAZE_ITERATIONS):

@@ -10,10 +10,10 @@ from .decisions import accumulation_point, dot, holds_after_impact, project_to_s
 from .events import gap_curvature
 from .exact_state import (CONTACT, DECISION, FLIGHT, HELD, Bounces, Contact, Held, Point,
                           enter_stop_phase, on_stop_state, set_flight_base)
-from .flight import modal_energy
+from .flight import flight_state, modal_energy
 from .impact import apply_impact
 from .records import write_record, write_stick
-from .stick import stick_force_integral
+from .stick import stick_force_integral, stick_state
 
 
 @inline_kernel
@@ -128,11 +128,14 @@ def leave_contact(flight, stop, law, system, limits, buf, out, base, point, cont
     """A penalty contact ends at t_hit with penetration g (zero, or >= 0 at the end of the
     run): its record is written (start, entry and exit velocity and energy, impulse
     -K int g dt, duration, deepest penetration) and the state becomes the flight base.
+    buf.z_trial holds the contact's coordinates at t_hit (contact_step's EXIT leaves them
+    there; nothing between writes z_trial).
 
     Returns (base, point, phase, status): CONTACT when the run ends in contact, else FLIGHT."""
     eta = buf.eta
     deta = buf.deta
-    on_stop_state(t_hit, base, flight, system, contact.start, buf.z_base, buf.z_trial, eta, deta)
+    flight_state(t_hit - base.t, base.phase, base.eta, base.deta, flight, eta, deta)
+    stick_state(buf.z_trial, system, eta, deta)
     counters = out.counters
     if contact.start >= limits.t_record:
         impulse = -law.stiffness * stick_force_integral(contact.start, t_hit, buf.z_base,
