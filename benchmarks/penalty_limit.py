@@ -1,7 +1,8 @@
 """The penalty law with the exact method as K grows: convergence to the impulse law with R = 1
 (the paper's Figs. 9-11 claim), the contact itself, energy, and the cost of a contact.
 
-    PYTHONPATH=src python benchmarks/penalty_limit.py [--repeats 7] [--out benchmarks/results/penalty_limit.json]
+    PYTHONPATH=src python benchmarks/penalty_limit.py [--repeats 7] [--kernel-repeats 101]
+        [--out benchmarks/results/penalty_limit.json]
 
 Scene: the paper's free vibration (Eq. 29: w(x, 0) = -1.01 sin(pi x), 4 modes, x_i = 0.5)
 over t = 2 (3 impacts), and the forced case of Table 3 (F = 72 at x_f = 0.5, omega = pi^2)
@@ -10,7 +11,8 @@ law's, the contact duration against pi / sqrt(K U), the energy change across con
 energy residual, and the warm run time (prepare + run, median of repeats) against impulse.
 Last, the kernel alone (``engine.run`` on a prepared model, no ``prepare``) for the Fig. 13
 case (Table 3 forcing from rest, K = 1e12, t = 2) at 4 and 9 modes, penalty and impulse
-interleaved, median of 101 repeats.
+interleaved, median of --kernel-repeats (101) repeats, with each law's counters (steps, root
+and deepest-point iterations) per contact.
 """
 
 import argparse
@@ -50,6 +52,7 @@ def warm_time(s, repeats):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=7)
+    ap.add_argument("--kernel-repeats", type=int, default=101)
     ap.add_argument("--out", default="benchmarks/results/penalty_limit.json")
     args = ap.parse_args()
     rows = []
@@ -90,9 +93,13 @@ def main():
                  for law in ("impulse", "penalty")}
         models = {law: prepare(s) for law, s in cases.items()}
         times = {law: [] for law in cases}
+        counts = {}
         for law, s in cases.items():
-            run(models[law], s, 2.0, energy_audit=False)
-        for _ in range(101):
+            r = run(models[law], s, 2.0, energy_audit=False)
+            counts[law] = dict(impacts=int(r.impacts_total), steps=int(r.steps),
+                               root_iterations=int(r.root_iterations),
+                               graze_iterations=int(r.graze_iterations))
+        for _ in range(args.kernel_repeats):
             for law, s in cases.items():
                 t0 = time.perf_counter()
                 run(models[law], s, 2.0, energy_audit=False)
@@ -100,9 +107,15 @@ def main():
         med = {law: float(np.median(v)) for law, v in times.items()}
         kernel.append(dict(modes=modes, impulse_ms=1e3 * med["impulse"],
                            penalty_ms=1e3 * med["penalty"],
-                           ratio=med["penalty"] / med["impulse"]))
+                           ratio=med["penalty"] / med["impulse"], counters=counts,
+                           repeats=args.kernel_repeats))
         print(f"kernel only, Fig. 13 case, N = {modes}: impulse {1e3 * med['impulse']:.3f} ms, "
-              f"penalty {1e3 * med['penalty']:.3f} ms, ratio {med['penalty'] / med['impulse']:.2f}")
+              f"penalty {1e3 * med['penalty']:.3f} ms, ratio {med['penalty'] / med['impulse']:.2f}"
+              f" (median of {args.kernel_repeats})")
+        for law, c in counts.items():
+            print(f"  {law:8s} {c['impacts']} impacts: {c['steps']} steps, "
+                  f"{c['root_iterations']} root and {c['graze_iterations']} deepest-point "
+                  f"iterations")
     os.makedirs(os.path.dirname(args.out), exist_ok=True)
     with open(args.out, "w") as f:
         json.dump({"machine": platform.platform(), "date": time.strftime("%Y-%m-%d"),
