@@ -227,10 +227,11 @@ def test_forced_contacts_match_brute_force_integration(stiffness, modes, damping
 def _reference_graze(modes, stiffness, a, damping):
     """The first contact of a free vibration from rest in mode 1 (w(x, 0) = -a sin(pi x)):
     entry by brentq on the closed-form flight; the contact by DOP853 (rtol 1e-12, steps of
-    1/8 of the stiff period or of the graze's parabola) on the penalty ODE written for the deviation from the entry
-    state, so that its error is relative to the contact's own small motion (in absolute
-    coordinates rtol |eta| / v_in would be ~1e-8 in time), to its exit event; the deepest
-    point by a bounded search on the dense output.  Returns (start, end, v_in, v_out, g_max)."""
+    1/8 of the stiff period or of the graze's parabola) on the penalty ODE written for the
+    deviation from the entry state, so that its error is relative to the contact's own small
+    motion (in absolute coordinates rtol |eta| / v_in would be ~1e-8 in time), to its exit
+    event; the deepest point by a bounded search on the dense output.  Returns (start, end,
+    v_in, v_out, g_max)."""
     omega = naive.modes(modes)
     p = naive.phi(0.5, modes)
     eta1 = naive.sine_series_to_modal([-a], modes)[0]

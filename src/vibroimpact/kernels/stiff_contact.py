@@ -35,10 +35,10 @@ first root of F = E + allow / 2; then g <= F - allow / 2 + a < 0 there: the exit
 (K = 1e12: the whole contact in one step).  The exit itself is then located on
 E3 = E + r''(t_a) u^2 / 2 + r'''(t_a) u^3 / 6, |g - E3| <= M4 u^4 / 24, and checked on g by the
 caller; the deepest point likewise (Newton on E3' from the stiff mode's own maximum), its
-value taken from E3 where that bound is below rounding.  Where the soft modes' curvature is larger (K ~ 1e6) the band is what the step to
-the estimated exit needs, capped at half of what g(t_a) allows, and the step ends at F's
-first root with c = 3 allow / 4: near the exit these steps converge quadratically, as the
-Taylor steps do.
+value taken from E3 where that bound is below rounding.  Where the soft modes' curvature is
+larger (K ~ 1e6) the band is what the step to the estimated exit needs, capped at half of
+what g(t_a) allows, and the step ends at F's first root with c = 3 allow / 4: near the exit
+these steps converge quadratically, as the Taylor steps do.
 """
 
 import cmath
