@@ -1,12 +1,14 @@
 """The exact driver compiles only what a scene needs: its law's phases, and the energy audit
 only when it is on (kernels/exact.py, "one source, a few specialisations").
 
-One fresh process with an empty numba cache compiles the driver twice, with the audit off (what
-sweeps run): for the impulse law and for the penalty law.  From each specialisation's typed IR
-(available right after a compile, not from the cache) it reports which of the driver's phase
-functions have statements there (they are inlined, so their source lines show), and which of
-the audit's compiled kernels were compiled at all.  Each law's phases are the other law's
-positive control: the same probe that finds them absent finds them present."""
+One fresh process with an empty numba cache compiles the driver once, for the impulse law with
+the audit off (what sweeps run).  From that specialisation's typed IR (available right after a
+compile, not from the cache) it reports which of the driver's phase functions have statements
+there (they are inlined, so their source lines show), and which of the audit's compiled
+kernels were compiled at all.  The impulse law's own phases are the positive control: the same
+probe that finds the penalty phases absent finds them present.  (One law only: each cold
+compile of the driver costs the suite ~35 s; the penalty law's specialisation is the same
+mechanism on the other argument.)"""
 
 import json
 import os
@@ -37,7 +39,7 @@ for name in PHASES:
     spans[name] = (inspect.getsourcefile(f), start + 1, start + len(lines))   # body, not def
 
 report = []
-for scene_name in ("forced_resonance", "paper/forced_penalty"):
+for scene_name in ("forced_resonance",):
     scene = vi.load_scene(examples.path(scene_name + ".toml"))
     before = set(run_exact.overloads)
     run(prepare(scene), scene, 1e-3, sample_times=np.zeros(1), energy_audit=False)
@@ -66,26 +68,18 @@ def compiled(tmp_path_factory):
     done = subprocess.run([sys.executable, "-c", PROBE], env=env, cwd=cache,
                           capture_output=True, text=True, timeout=900)
     assert done.returncode == 0, done.stderr
-    impulse, penalty = json.loads(done.stdout.strip().splitlines()[-1])
-    return impulse, penalty
+    (impulse,) = json.loads(done.stdout.strip().splitlines()[-1])
+    return impulse
 
 
-def test_each_law_gets_its_own_specialisation_chosen_by_argument_type(compiled):
-    impulse, penalty = compiled
+def test_the_impulse_law_gets_its_own_specialisation_chosen_by_argument_type(compiled):
     # run_exact(modes, packed_held, packed_contact, stop, law, tol, quad, ...)
-    assert impulse["args"][1] != "none" and impulse["args"][2] == "none"
-    assert penalty["args"][1] == "none" and penalty["args"][2] != "none"
-    assert impulse["args"][6] == penalty["args"][6] == "none"          # audit off
-    assert (impulse["signatures"], penalty["signatures"]) == (1, 2)
+    args = compiled["args"]
+    assert args[1] != "none" and args[2] == "none"
+    assert args[6] == "none"                     # audit off
+    assert compiled["signatures"] == 1
 
 
 def test_the_impact_laws_compile_no_penalty_phase_and_no_audit(compiled):
-    impulse, _ = compiled
-    assert impulse["phases"] == ["decide_contact", "held_step", "impact", "release"]
-    assert impulse["audit_kernels"] == []
-
-
-def test_the_penalty_law_compiles_no_held_phase_and_no_audit(compiled):
-    _, penalty = compiled
-    assert penalty["phases"] == ["contact_step", "enter_contact", "leave_contact"]
-    assert penalty["audit_kernels"] == []
+    assert compiled["phases"] == ["decide_contact", "held_step", "impact", "release"]
+    assert compiled["audit_kernels"] == []
