@@ -92,9 +92,11 @@ def test_the_installed_package_runs_from_elsewhere(installed):
         (n[:-5] for n in shipped), key=lambda n: (n.count("/"), n))
     assert all(len(line.split(None, 1)) == 2 for line in listing)    # each with its description
 
-    _check([command, "reproduce", "--quick", "fig12", "-o", "figs"], cwd=elsewhere, env=env)
-    assert (elsewhere / "figs" / "fig12.png").stat().st_size > 10_000
-    assert {"free_impulse.nc", "free_impulse_r08.nc", "free_impulse_r05.nc"} <= {
+    # fig4 (collocation and impulse, one driver specialisation with simulate's below: the
+    # installed copy's cold compile is paid once)
+    _check([command, "reproduce", "--quick", "fig4", "-o", "figs"], cwd=elsewhere, env=env)
+    assert (elsewhere / "figs" / "fig4.png").stat().st_size > 10_000
+    assert {"free_impulse.nc", "free_cp1.nc", "free_cp2.nc", "free_cp3.nc"} <= {
         p.name for p in (elsewhere / "figs").glob("*.nc")}
 
     _check([command, "simulate", "free_vibration", "--t-end", "0.5", "-o", "x.nc"],
@@ -105,5 +107,5 @@ def test_the_installed_package_runs_from_elsewhere(installed):
         assert ds.attrs["status"] == "ok"
         assert float(ds.attrs["t_reached"]) == 0.5
         assert ds.sizes["impact"] >= 1     # w(x_i) swings from -1.01 past the stop within t = 0.35
-    with xr.open_dataset(elsewhere / "figs" / "free_impulse_r05.nc") as ds:
-        assert ds.attrs["reproduce_source"] == "examples/paper/free_impulse_r05.toml"
+    with xr.open_dataset(elsewhere / "figs" / "free_cp3.nc") as ds:
+        assert ds.attrs["reproduce_source"] == "examples/paper/free_cp3.toml"
