@@ -117,7 +117,6 @@ class BatchRunner:
 
     def __init__(self, scene: Scene):
         self._scene = scene
-        self._solver = scene.solver
         self._model = None
         capacity = max(1, min(BATCH_IMPACT_CAPACITY, scene.solver.max_impacts))
         self._impacts = np.empty((capacity, N_IMPACT_FIELDS))
