@@ -271,14 +271,13 @@ BATCH_SCENES = [
 ]
 
 
-def point_reduction_arguments(res, model):
-    return (RunView(res.samples, res.impacts, res.eta, res.deta, res.t_reached, res.status),
-            PointModes(model.active, model.phi_impact, model.omega))
+def point_reduction_arguments(view, model):
+    return (view, PointModes(model.active, model.phi_impact, model.omega, model.n_modes))
 
 
 REDUCTION_TYPES = fingerprint((
     RunView(np.zeros((2, 4)), np.zeros((0, 3)), np.zeros(2), np.zeros(2), 0.0, 0),
-    PointModes(np.arange(2), np.ones(2), np.ones(2))))
+    PointModes(np.arange(2), np.ones(2), np.ones(2), 4)))
 """The types of a dummy run like the one the parent compiles ``reduce_run`` on."""
 
 
@@ -306,14 +305,22 @@ def test_a_batched_run_is_the_engines_run(index):
             strided = np.repeat(times, 2)[::2]
             # the runner calls the driver's machine code by the sample times' type: each
             # type of array a caller may pass must reach code compiled for it
+            act = model.active
             for given in (times, frozen, strided, times):
                 got = runner.run(model, periods * period, record * period, given)
                 for f in dataclasses.fields(want):
                     a, b = getattr(got, f.name), getattr(want, f.name)
                     assert np.array_equal(a, b, equal_nan=True), (f.name, a, b)
+                # the sweep's points take the run as a view of the runner's buffers
+                view, total = runner.run_view(model, periods * period, record * period, given)
+                assert total == want.impacts_total
+                assert (view.t_reached, view.status) == (want.t_reached, want.status)
+                for a, b in ((view.samples, want.samples), (view.impacts, want.impacts),
+                             (view.eta, want.eta[act]), (view.deta, want.deta[act])):
+                    assert np.array_equal(a, b, equal_nan=True)
                 # the sweep calls the point reduction's machine code for one set of types
                 # (points._REDUCE): every batched run, refused to drive or not, has them
-                assert fingerprint(point_reduction_arguments(got, model)) == REDUCTION_TYPES
+                assert fingerprint(point_reduction_arguments(view, model)) == REDUCTION_TYPES
             if record == 0 and index == 0:
                 assert got.impacts.shape[0] > BATCH_IMPACT_CAPACITY
 

@@ -291,11 +291,11 @@ def test_failing_point_is_isolated(monkeypatch, small_spec, small_ds):
     bad_omega = small_spec.axes[0].values[3]
     real = points._reduce_point
 
-    def flaky(rows, r, scene, *args):
+    def flaky(rows, r, scene, *args, **kwargs):
         if scene.forcing.omega == bad_omega:
             rows["strobe"][r] = 1.0              # half written when it raised
             raise RuntimeError("boom at this point")
-        return real(rows, r, scene, *args)
+        return real(rows, r, scene, *args, **kwargs)
 
     monkeypatch.setattr(points, "_reduce_point", flaky)
     ds = run_sweep(small_spec, jobs=1)
@@ -312,10 +312,10 @@ def test_nan_point_is_recorded_as_nonfinite(monkeypatch, small_spec):
     target = small_spec.axes[0].values[1]
 
     def poisoned(model, scene, *args):
-        res, batched = real(model, scene, *args)
+        run, total, res, batched = real(model, scene, *args)
         if scene.forcing.omega == target:
-            res.samples[2:] = np.nan
-        return res, batched
+            run.samples[2:] = np.nan
+        return run, total, res, batched
 
     monkeypatch.setattr(points, "_run", poisoned)
     ds = run_sweep(small_spec, jobs=1)

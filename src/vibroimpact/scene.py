@@ -751,19 +751,30 @@ def with_trusted_values(scene: Scene, values: Mapping[str, Any]) -> Scene:
     """A copy of ``scene`` with the fields at the dotted paths set, *without* validation: for
     values known valid together (a sweep's axes, checked once per value; a few microseconds
     where ``with_value`` validates the whole scene again)."""
-    tables = {}
-    for path, value in values.items():
-        name, key = path.split(".")
-        table = tables.get(name)
-        if table is None:
-            table = tables[name] = _unchecked_copy(getattr(scene, name))
-        object.__setattr__(table, key, value)
-    if not tables:
+    if not values:
         return scene
-    out = _unchecked_copy(scene)
-    for name, table in tables.items():
-        object.__setattr__(out, name, table)
-    return out
+    return trusted_values_builder(scene, tuple(values))(tuple(values.values()))
+
+
+def trusted_values_builder(scene: Scene, paths: tuple[str, ...]):
+    """``with_trusted_values(scene, dict(zip(paths, values)))`` as a function of ``values``:
+    the paths split and grouped by table once, for the many points of a sweep."""
+    groups: dict = {}
+    for k, path in enumerate(paths):
+        name, key = path.split(".")
+        groups.setdefault(name, []).append((key, k))
+    plan = tuple((name, getattr(scene, name), tuple(keys)) for name, keys in groups.items())
+
+    def build(values: tuple) -> Scene:
+        out = _unchecked_copy(scene)
+        for name, table, keys in plan:
+            copy = _unchecked_copy(table)
+            for key, k in keys:
+                object.__setattr__(copy, key, values[k])
+            object.__setattr__(out, name, copy)
+        return out
+
+    return build
 
 
 def _unchecked_copy(obj):

@@ -14,9 +14,11 @@ import numpy as np
 from ..kernels.exact import run_exact
 from ..kernels.exact_state import Law, Limits, Output, Quadrature, Stop, Tolerances
 from ..kernels.flight import Modes
-from ..kernels.records import COUNTER_DEFAULTS, COUNTER_NAMES, N_IMPACT_FIELDS, N_STICK_FIELDS
+from ..kernels.records import (COUNTER_DEFAULTS, COUNTER_NAMES, IMPACTS, N_IMPACT_FIELDS,
+                               N_STICK_FIELDS, RECORDED, SAMPLES, T_REACHED)
 from ..kernels.status import CAPACITY
 from ..kernels.stick import PackedSystem
+from ..kernels.strobe import RunView
 from ..scene import Scene
 from .direct import DirectCalls, fingerprint
 from .drive import INITIAL_IMPACT_CAPACITY, RunResult, drive, run_result
@@ -122,6 +124,7 @@ class BatchRunner:
         self._impacts = np.empty((capacity, N_IMPACT_FIELDS))
         self._sticks = np.empty((capacity, N_STICK_FIELDS))
         self._counters = np.array(COUNTER_DEFAULTS)
+        self._samples = np.empty((0, 0))
         self._max_impacts = int(scene.solver.max_impacts)
         self._max_steps = int(scene.solver.max_steps)
         self._driver = DirectCalls(run_exact)
@@ -132,33 +135,66 @@ class BatchRunner:
             self._tuples = driver_constants(model, self._scene, False)
             self._types = fingerprint(self._tuples)
             self._model = model
+            n = model.active.size
+            self._eta = np.empty(n)
+            self._deta = np.empty(n)
         modes = self._tuples[0]
         if modes.forcing_omega != model.forcing_omega:
-            modes = modes._replace(forcing_omega=float(model.forcing_omega))
+            modes = Modes(modes.omega, modes.decay, modes.omega_d, modes.b,
+                          float(model.forcing_omega), modes.forced)
         return (modes,) + self._tuples[1:]
 
     def run(self, model: Model, t_end: float, t_record: float, sample_times: np.ndarray,
             eta=None, deta=None) -> RunResult:
         """One run from (eta, deta) (full-mode arrays; the Model's own state if None) at 0."""
-        act = model.active
-        if not (sample_times.dtype == np.float64 and sample_times.flags.c_contiguous
-                and sample_times.flags.writeable):
-            sample_times = np.array(sample_times, dtype=np.float64)   # the one type compiled
-        e = (model.eta0 if eta is None else eta)[act].astype(np.float64)      # copies
-        d = (model.deta0 if deta is None else deta)[act].astype(np.float64)
-        samples = np.full((sample_times.size, 2 * act.size), np.nan)
-        counters = self._counters
-        counters[:] = COUNTER_DEFAULTS
-        limits = Limits(0.0, float(t_end), float(t_record), self._max_impacts, self._max_steps)
-        out = Output(sample_times, samples, self._impacts, self._sticks, counters)
-        constants = self._constants(model)       # (re)sets the key when the Model changes
-        code = self._driver.call(self._types, *constants, limits, out, e, d)
+        e, d, samples, code = self._call(model, t_end, t_record, sample_times, eta, deta)
         if code == CAPACITY:
-            return run_closed_form(model, self._scene, t_end, eta=eta, deta=deta,
-                                   t_record=t_record, sample_times=sample_times,
-                                   energy_audit=False)
-        counts = dict(zip(COUNTER_NAMES, counters.tolist()))
+            return self._redo(model, t_end, t_record, sample_times, eta, deta)
+        counts = dict(zip(COUNTER_NAMES, self._counters.tolist()))
         return run_result(model, int(code), counts,
                           self._impacts[: int(counts["recorded"])].copy(),
                           self._sticks[: int(counts["sticks"])].copy(),
-                          samples[: int(counts["samples"])], e, d, audit=False)
+                          samples[: int(counts["samples"])].copy(), e.copy(), d.copy(),
+                          audit=False)
+
+    def run_view(self, model: Model, t_end: float, t_record: float, sample_times: np.ndarray,
+                 eta=None, deta=None) -> tuple[RunView, int]:
+        """``run``'s run as (RunView, impacts in total), without the RunResult: the view's
+        arrays are the runner's buffers, valid until its next run (a sweep point reduces
+        them at once), and its end state that of the simulated modes."""
+        e, d, samples, code = self._call(model, t_end, t_record, sample_times, eta, deta)
+        if code == CAPACITY:
+            res = self._redo(model, t_end, t_record, sample_times, eta, deta)
+            return (RunView(res.samples, res.impacts, res.eta[model.active],
+                            res.deta[model.active], res.t_reached, res.status),
+                    res.impacts_total)
+        counters = self._counters
+        return (RunView(samples[: int(counters[SAMPLES])],
+                        self._impacts[: int(counters[RECORDED])], e, d,
+                        float(counters[T_REACHED]), int(code)),
+                int(counters[IMPACTS]))
+
+    def _call(self, model: Model, t_end, t_record, sample_times, eta, deta):
+        """The driver's call into the runner's buffers: (end state of the simulated modes,
+        samples buffer, status); the counters in ``self._counters``."""
+        if not (sample_times.dtype == np.float64 and sample_times.flags.c_contiguous
+                and sample_times.flags.writeable):
+            sample_times = np.array(sample_times, dtype=np.float64)   # the one type compiled
+        constants = self._constants(model)       # (re)sets the key when the Model changes
+        act = model.active
+        e, d = self._eta, self._deta
+        (model.eta0 if eta is None else eta).take(act, out=e)
+        (model.deta0 if deta is None else deta).take(act, out=d)
+        samples = self._samples
+        if samples.shape != (sample_times.size, 2 * act.size):
+            samples = self._samples = np.empty((sample_times.size, 2 * act.size))
+        limits = Limits(0.0, float(t_end), float(t_record), self._max_impacts, self._max_steps)
+        out = Output(sample_times, samples, self._impacts, self._sticks, self._counters)
+        code = self._driver.call(self._types, *constants, limits, out, e, d)
+        return e, d, samples, code
+
+    def _redo(self, model: Model, t_end, t_record, sample_times, eta, deta) -> RunResult:
+        """A run that filled the impact buffer, done again by ``drive`` (which resumes)."""
+        return run_closed_form(model, self._scene, t_end, eta=eta, deta=deta,
+                               t_record=t_record, sample_times=sample_times,
+                               energy_audit=False)

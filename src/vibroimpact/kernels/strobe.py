@@ -107,10 +107,11 @@ def impacts_per_period(impacts, period, first, complete, counts, largest):
 
 
 RunView = namedtuple("RunView", ["samples", "impacts", "eta", "deta", "t_reached", "status"])
-"""What a point keeps of its run: the stroboscopic samples (k, 2 na) of the simulated modes,
-the impact rows, the end state over all the scene's modes, the time reached, the status."""
-PointModes = namedtuple("PointModes", ["active", "phi", "omega"])
-"""The simulated modes (0-based, int64), phi_j(x_i) and omega_j of each."""
+"""What a point keeps of its run: the stroboscopic samples (k, 2 na) and the end state (na)
+of the simulated modes, the impact rows, the time reached, the status."""
+PointModes = namedtuple("PointModes", ["active", "phi", "omega", "n_modes"])
+"""The simulated modes (0-based, int64), phi_j(x_i) and omega_j of each, and the scene's
+number of modes (the rows' modal vectors are written up to it, padding beyond)."""
 Sampling = namedtuple("Sampling", ["period", "first", "record", "max_period", "tolerance"])
 """The forcing period, the first recorded period's number, the periods recorded, and the
 orbit detection's limits."""
@@ -130,7 +131,7 @@ def reduce_run(run, modes, sampling, rows, r):
     samples = run.samples
     k = samples.shape[0]
     na = modes.phi.shape[0]
-    n = run.eta.shape[0]
+    n = modes.n_modes
     for m in range(k):
         w = 0.0
         v = 0.0
@@ -165,13 +166,19 @@ def reduce_run(run, modes, sampling, rows, r):
     rows.orbit_impacts[r] = orbit
     rows.periods_reached[r] = run.t_reached / sampling.period
     if k == rec:
-        for j in range(n):
-            rows.eta_last[r, j] = 0.0
-            rows.eta_dot_last[r, j] = 0.0
-        for a in range(na):
-            rows.eta_last[r, modes.active[a]] = samples[k - 1, a]
-            rows.eta_dot_last[r, modes.active[a]] = samples[k - 1, na + a]
-    for j in range(n):
-        rows.eta_final[r, j] = run.eta[j]
-        rows.eta_dot_final[r, j] = run.deta[j]
+        _scatter(samples[k - 1, :na], samples[k - 1, na:], modes.active, n, rows.eta_last[r],
+                 rows.eta_dot_last[r])
+    _scatter(run.eta, run.deta, modes.active, n, rows.eta_final[r], rows.eta_dot_final[r])
     return status
+
+
+@kernel
+def _scatter(eta, deta, active, n, eta_out, deta_out):
+    """The first n entries of (eta_out, deta_out): the simulated modes' (eta, deta) at their
+    mode numbers ``active``, zero elsewhere."""
+    for j in range(n):
+        eta_out[j] = 0.0
+        deta_out[j] = 0.0
+    for a in range(active.shape[0]):
+        eta_out[active[a]] = eta[a]
+        deta_out[active[a]] = deta[a]

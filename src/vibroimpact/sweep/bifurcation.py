@@ -12,7 +12,7 @@ from typing import ClassVar
 from .. import scene as _sc
 import numpy as np
 
-from ..scene import Scene, with_trusted_values, with_value
+from ..scene import Scene, trusted_values_builder, with_value
 from .spec import (MAX_POINTS, MAX_RECORD, Axis, SweepSpec, axis_names, check_keys, fail,
                    parse_axis, parse_chunks)
 
@@ -149,9 +149,24 @@ def unflat(spec: BifurcationSpec, pid: int) -> tuple[int, int, int]:
 def point_scene(spec: BifurcationSpec, pid: int) -> Scene:
     """Scene of flat point ``pid`` = (direction * n2 + j) * n1 + i of a bifurcation sweep
     (its values were validated with the spec: built without validating again)."""
-    _, i, j = unflat(spec, pid)
-    return with_trusted_values(spec.base, {axis.path: axis.values[idx]
-                                           for axis, idx in zip(spec.axes, (i, j))})
+    return point_scenes(spec)(pid)
+
+
+def point_scenes(spec: BifurcationSpec):
+    """``point_scene(spec, pid)`` as a function of ``pid``, for the many points of a chunk:
+    the grid's layout and the axes' tables are read once."""
+    _, n1, n2 = spec.shape
+    build = trusted_values_builder(spec.base, tuple(axis.path for axis in spec.axes))
+    first = spec.axes[0].values
+    if len(spec.axes) == 1:
+        return lambda pid: build((first[pid % n1],))
+    second = spec.axes[1].values
+
+    def scene(pid: int) -> Scene:
+        j, i = divmod(pid % (n1 * n2), n1)
+        return build((first[i], second[j]))
+
+    return scene
 
 
 def point_modes(spec: BifurcationSpec, pid: int) -> int:

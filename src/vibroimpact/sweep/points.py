@@ -19,7 +19,7 @@ from ..kernels import status as st
 from ..kernels.records import N_IMPACT_FIELDS
 from ..kernels.strobe import PointModes, PointRows, RunView, Sampling, orbit_period, reduce_run
 from ..scene import EXACT_METHODS, Scene
-from .bifurcation import BifurcationSpec, point_scene
+from .bifurcation import BifurcationSpec, point_scene, point_scenes
 from .spec import ERROR, NOT_RUN
 
 
@@ -85,10 +85,11 @@ class _Settings:
 
 
 def _reduce_point(rows: dict, r: int, scene: Scene, model, settings: _Settings, state,
-                  runners: dict | None, reduced: PointRows | None = None):
+                  runners: dict | None, reduced: PointRows | None = None,
+                  hand_on: bool = True):
     """Run one point and write its arrays into row ``r`` of ``rows`` (modal vectors padded;
     ``reduced``: ``rows`` as ``reduce_run`` takes them); return the state it hands on (None:
-    the next point starts from its own scene's)."""
+    the next point starts from its own scene's; always None without ``hand_on``)."""
     n = scene.beam.modes
     period = 2.0 * math.pi / scene.forcing.omega
     tr, rec = settings.transient_periods, settings.record_periods
@@ -97,37 +98,37 @@ def _reduce_point(rows: dict, r: int, scene: Scene, model, settings: _Settings, 
     if state is not None:
         eta, deta = _fit(state[0], n), _fit(state[1], n)
         model = _model_for_state(model, scene, eta, deta)
-    res, batched = _run(model, scene, (tr + rec) * period, tr * period, times, eta, deta,
-                        runners)
-    act = model.active
-    na = act.size
-    samples = res.samples
-    k = samples.shape[0]
-    run = RunView(samples, res.impacts, res.eta, res.deta, res.t_reached, res.status)
-    modes = PointModes(act, model.phi_impact, model.omega)
+    run, impacts_total, res, batched = _run(model, scene, (tr + rec) * period, tr * period,
+                                            times, eta, deta, runners, settings.stability)
+    modes = PointModes(model.active, model.phi_impact, model.omega, n)
     sampling = Sampling(float(period), int(tr), int(rec), int(settings.max_period),
                         float(settings.tolerance))
-    if reduced is not None and batched:     # every argument of one type: see _REDUCE
+    if reduced is not None and batched:      # every argument of one type: see _REDUCE
         status = _REDUCE.call(None, run, modes, sampling, reduced, r)
     else:
         status = reduce_run(run, modes, sampling, _point_rows(rows) if reduced is None
                             else reduced, r)
-    rows["impacts_total"][r] = res.impacts_total
-    p = int(rows["orbit_period"][r])
+    rows["impacts_total"][r] = impacts_total
     if settings.stability:
-        found = point_stability(model, scene, res, p, tr, rec, status)
+        found = point_stability(model, scene, res, int(rows["orbit_period"][r]), tr, rec,
+                                status)
         for key, value in found.items():
             if key in MULTIPLIER_KEYS:
                 rows[key][r, :value.shape[0]] = value
             else:
                 rows[key][r] = value
-    # the state handed to the next point of a continuation chain (forcing phase zero)
+    # the state handed to the next point of a continuation chain (forcing phase zero): the
+    # end state, or the last sample of a run that stopped early
+    if not hand_on:
+        return None
     if status == st.OK:
-        return res.eta, res.deta
-    if k and np.all(np.isfinite(samples[k - 1])):
+        return rows["eta_final"][r, :n].copy(), rows["eta_dot_final"][r, :n].copy()
+    k = run.samples.shape[0]
+    if k and np.all(np.isfinite(run.samples[k - 1])):
+        na = model.active.size
         ce, cd = np.zeros(n), np.zeros(n)
-        ce[act] = samples[k - 1, :na]
-        cd[act] = samples[k - 1, na:]
+        ce[model.active] = run.samples[k - 1, :na]
+        cd[model.active] = run.samples[k - 1, na:]
         return ce, cd
     return (eta, deta) if state is not None else None
 
@@ -138,16 +139,26 @@ _REDUCE = DirectCalls(reduce_run)
 above, all of one type whatever the point (``tests/test_stream.py`` checks the runs')."""
 
 
-def _run(model, scene: Scene, t_end: float, t_record: float, times, eta, deta, runners):
-    """The point's run, and whether the chunk's ``BatchRunner`` made it (the closed-form
-    methods)."""
-    if runners is None or scene.solver.method not in EXACT_METHODS:
-        return run_model(model, scene, t_end, eta=eta, deta=deta, t_record=t_record,
-                         sample_times=times, energy_audit=False), False
-    runner = runners.get(scene.solver)
-    if runner is None:
-        runner = runners[scene.solver] = BatchRunner(scene)
-    return runner.run(model, t_end, t_record, times, eta=eta, deta=deta), True
+def _run(model, scene: Scene, t_end: float, t_record: float, times, eta, deta,
+         runners: dict | None, full: bool):
+    """The point's run: (RunView, impacts in total, its RunResult or None, whether the
+    chunk's ``BatchRunner`` made it).  Batched runs (the closed-form methods, in a chunk)
+    come as a view of the runner's buffers unless ``full`` asks for the RunResult (the
+    stability analysis reads it)."""
+    batched = runners is not None and scene.solver.method in EXACT_METHODS
+    if batched:
+        runner = runners.get(scene.solver)
+        if runner is None:
+            runner = runners[scene.solver] = BatchRunner(scene)
+        if not full:
+            return (*runner.run_view(model, t_end, t_record, times, eta, deta), None, True)
+        res = runner.run(model, t_end, t_record, times, eta, deta)
+    else:
+        res = run_model(model, scene, t_end, eta=eta, deta=deta, t_record=t_record,
+                        sample_times=times, energy_audit=False)
+    act = model.active
+    return (RunView(res.samples, res.impacts, res.eta[act], res.deta[act], res.t_reached,
+                    res.status), res.impacts_total, res, batched)
 
 
 STABLE_FLAGS = {-1: "unknown", 0: "unstable", 1: "stable"}
@@ -285,6 +296,7 @@ def compute_points(spec: BifurcationSpec, n_modes: int, pieces) -> dict:
     reduced = _point_rows(rows)
     models = PointModels()
     runners = {}
+    scene_of = point_scenes(spec)
     r = 0
     for ids, chained, start in pieces:
         state = start
@@ -292,9 +304,9 @@ def compute_points(spec: BifurcationSpec, n_modes: int, pieces) -> dict:
             t0 = time.perf_counter()
             given = state if chained else None
             try:
-                scene = point_scene(spec, pid)
+                scene = scene_of(pid)
                 state = _reduce_point(rows, r, scene, models.get(scene), settings, given,
-                                      runners, reduced)
+                                      runners, reduced, hand_on=chained)
                 if rows["status"][r] != st.OK:
                     rows["message"][r] = st.MESSAGES.get(int(rows["status"][r]), "")
             except Exception as exc:  # one bad point never stops the sweep
@@ -327,7 +339,7 @@ def _warm_reduction() -> None:
     settings = _Settings(0, 2, 1, 1e-6, False)
     run = RunView(np.zeros((2, 2)), np.zeros((0, N_IMPACT_FIELDS)), np.zeros(1), np.zeros(1),
                   0.0, st.OK)
-    reduce_run(run, PointModes(np.zeros(1, dtype=np.int64), np.ones(1), np.ones(1)),
+    reduce_run(run, PointModes(np.zeros(1, dtype=np.int64), np.ones(1), np.ones(1), 1),
                Sampling(1.0, 0, 2, 1, 1e-6), _point_rows(_blank_rows(settings, 1, 1)), 0)
 
 
