@@ -1,7 +1,8 @@
 """Million-point parameter atlases (issue 14): what grows with the number of points.
 
     PYTHONPATH=src python benchmarks/atlas_scaling.py [--baseline OLD/src] [--points 200000]
-        [--parts load overhead memory backends kill] [--out benchmarks/results/atlas_scaling.json]
+        [--parts load overhead memory backends kill] [--repeats 1]
+        [--out benchmarks/results/atlas_scaling.json]
 
 The sweep: the forced beam of ``examples/bifurcation_omega.toml`` (4 modes, R = 0.8,
 zeta = 0.02, F at x_f = 0.5), a 2-D grid of forcing.omega in [10, 16] x forcing.amplitude in
@@ -15,8 +16,10 @@ the tree: this one, or ``--baseline`` for the tree before, side by side in one r
   (``compute``), and the same points through a plain loop of the exact kernel (``run_exact``
   with prebuilt constants: what any caller pays), interleaved, medians of 5; overhead =
   the difference per point; ``overhead_beyond_machine_code_us`` the same against that loop
-  calling the compiled code without numba's per-call dispatch (the sweep does that now).  Also the default path: ``vibroimpact sweep -o OUT.nc --jobs 1``
-  on ``--points`` points, wall time end to end (process start and kernel loading included).
+  calling the compiled code without numba's per-call dispatch (the sweep does that now).
+  Also the default path: ``vibroimpact sweep -o OUT.nc --jobs 1`` on ``--points`` points,
+  wall time end to end (process start and kernel loading included), ``--repeats`` runs of
+  each tree interleaved, and their medians.
 - ``memory``: peak RSS of the client (``ru_maxrss`` of the ``vibroimpact sweep`` process)
   for 5e4 and ``--points`` points, ``--jobs 1``, output streamed to a file.
 - ``client``: what the client does per point on a cluster: the pickled size of a chunk's
@@ -25,8 +28,9 @@ the tree: this one, or ``--baseline`` for the tree before, side by side in one r
 - ``client_zarr`` (not in the default parts): the same write into a zarr store (``-o
   OUT.zarr``) against netCDF, on 5e4 points with the chunks of 1 and 64 workers and on 1e6.
 - ``backends``: ``--jobs 1``, ``--jobs 2``, ``--dask-local 1`` and ``--dask-local 2`` on
-  ``--points`` points, and whether the jobs 2 and dask-local 2 files are identical
-  (``wall_time`` aside).
+  ``--points`` points, ``--repeats`` rounds of the four interleaved, their medians and the
+  median of the rounds' dask-local 2 / jobs 2 ratios, and whether the jobs 2 and dask-local
+  2 files are identical (``wall_time`` aside).
 - ``kill``: SIGKILL at about half of a ``--jobs 1`` run, the killed file opened with xarray
   (points done / not run), ``--resume``, and the result against an uninterrupted run.
 """
@@ -38,6 +42,7 @@ import json
 import os
 import platform
 import signal
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -211,7 +216,7 @@ def part_load(src, baseline, tmp, rows):
                              **python(baseline, LOAD.format(path=path))))
 
 
-def part_overhead(src, baseline, tmp, rows, points):
+def part_overhead(src, baseline, tmp, rows, points, repeats):
     path = write_sweep(tmp, 4096)
     trees = [("this", src)] + ([("baseline", baseline)] if baseline else [])
     for name, tree in trees:
@@ -219,8 +224,16 @@ def part_overhead(src, baseline, tmp, rows, points):
                          **python(tree, OVERHEAD.format(path=path, old=name == "baseline"))))
     path = write_sweep(tmp, points)
     out = os.path.join(tmp, "overhead.nc")
-    rows.append(dict(part="default_path_jobs1", tree="this", points=points,
-                     **python(src, CLI.format(path=path, out=out, args=["--jobs", "1"]))))
+    walls = {name: [] for name, _ in trees}
+    for repeat in range(repeats):                 # interleaved: this tree, the one before
+        for name, tree in trees:
+            row = python(tree, CLI.format(path=path, out=out, args=["--jobs", "1"]))
+            walls[name].append(row["wall_s"])
+            rows.append(dict(part="default_path_jobs1", tree=name, points=points,
+                             repeat=repeat, **row))
+    for name, _ in trees:
+        rows.append(dict(part="default_path_jobs1_median", tree=name, points=points,
+                         runs=repeats, wall_s=statistics.median(walls[name])))
 
 
 def part_memory(src, tmp, rows, points):
@@ -282,15 +295,25 @@ def part_client_zarr(src, tmp, rows):
                 src, CLIENT.format(path=path, out=out, workers=workers))))
 
 
-def part_backends(src, tmp, rows, points):
+def part_backends(src, tmp, rows, points, repeats):
     path = write_sweep(tmp, points)
     files = {}
-    for label, args in (("jobs1", ["--jobs", "1"]), ("jobs2", ["--jobs", "2"]),
-                        ("dask_local1", ["--dask-local", "1"]),
-                        ("dask_local2", ["--dask-local", "2"])):
-        files[label] = os.path.join(tmp, f"{label}.nc")
-        rows.append(dict(part="backends", tree="this", backend=label, points=points,
-                         **python(src, CLI.format(path=path, out=files[label], args=args))))
+    walls = {}
+    for repeat in range(repeats):                 # interleaved, so drifts hit all alike
+        for label, args in (("jobs1", ["--jobs", "1"]), ("jobs2", ["--jobs", "2"]),
+                            ("dask_local1", ["--dask-local", "1"]),
+                            ("dask_local2", ["--dask-local", "2"])):
+            files[label] = os.path.join(tmp, f"{label}.nc")
+            row = python(src, CLI.format(path=path, out=files[label], args=args))
+            walls.setdefault(label, []).append(row["wall_s"])
+            rows.append(dict(part="backends", tree="this", backend=label, points=points,
+                             repeat=repeat, **row))
+    for label, values in walls.items():
+        rows.append(dict(part="backends_median", tree="this", backend=label, points=points,
+                         runs=repeats, wall_s=statistics.median(values)))
+    rows.append(dict(part="backends_ratio", tree="this", points=points, runs=repeats,
+                     dask_local2_over_jobs2=statistics.median(
+                         d / j for d, j in zip(walls["dask_local2"], walls["jobs2"]))))
     rows.append(dict(part="backends", tree="this", backend="same_result",
                      **python(src, SAME.format(a=files["jobs2"], b=files["dask_local2"]))))
 
@@ -338,6 +361,8 @@ def main():
     ap.add_argument("--points", type=int, default=200_000)
     ap.add_argument("--parts", nargs="*", default=["load", "overhead", "client", "memory",
                                                     "backends", "kill"])
+    ap.add_argument("--repeats", type=int, default=1,
+                    help="interleaved runs of the end-to-end sweeps (medians reported)")
     ap.add_argument("--out", default=os.path.join(HERE, "results", "atlas_scaling.json"))
     args = ap.parse_args()
     rows = Rows()
@@ -345,7 +370,7 @@ def main():
         if "load" in args.parts:
             part_load(SRC, args.baseline, tmp, rows)
         if "overhead" in args.parts:
-            part_overhead(SRC, args.baseline, tmp, rows, args.points)
+            part_overhead(SRC, args.baseline, tmp, rows, args.points, args.repeats)
         if "client" in args.parts:
             part_client(SRC, tmp, rows)
         if "client_zarr" in args.parts:
@@ -353,7 +378,7 @@ def main():
         if "memory" in args.parts:
             part_memory(SRC, tmp, rows, args.points)
         if "backends" in args.parts:
-            part_backends(SRC, tmp, rows, args.points)
+            part_backends(SRC, tmp, rows, args.points, args.repeats)
         if "kill" in args.parts:
             part_kill(SRC, tmp, rows, max(20_000, args.points // 10))
     result = dict(date=time.strftime("%Y-%m-%d"), machine=platform.platform(),

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import os
+import time
 
 import numpy as np
 import pytest
@@ -458,6 +459,33 @@ def test_dask_local_cluster_equals_local_run(small_spec, small_ds):
                                   host="127.0.0.1", dashboard_address=None) as cluster:
         ds = run_sweep(small_spec, scheduler=cluster.scheduler_address)
     xr.testing.assert_identical(strip_wall(ds), strip_wall(small_ds))
+
+
+def test_a_local_cluster_starts_while_the_client_prepares():
+    """``--dask-local`` starts its cluster in the background while the client warms the
+    kernels; the client's work runs once, in the caller's thread, and when it fails the
+    cluster is closed (no worker process left) and its error raised."""
+    import multiprocessing
+    import threading
+
+    pytest.importorskip("distributed")
+    from vibroimpact.sweep.backends import Backend
+
+    others = set(multiprocessing.active_children())      # loky's, kept from other tests
+    ran = []
+    with Backend(1, None, 1, meanwhile=lambda: ran.append(threading.current_thread())) as b:
+        assert b.workers == 1
+    assert ran == [threading.main_thread()]
+
+    def fail():
+        raise RuntimeError("warming failed")
+
+    with pytest.raises(RuntimeError, match="warming failed"):
+        Backend(1, None, 1, meanwhile=fail).__enter__()
+    deadline = time.monotonic() + 10
+    while set(multiprocessing.active_children()) - others and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert set(multiprocessing.active_children()) - others == set()
 
 
 def test_missing_dask_is_a_clear_error(monkeypatch, small_spec):

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import contextlib
+import threading
 
 import joblib
 
@@ -29,13 +30,23 @@ DASK_TASKS_PER_WORKER = 4
 every worker busy while results travel back, few enough that the client holds little."""
 
 
-class Backend:
-    """joblib's loky (jobs > 1), in-process (jobs = 1), or dask (scheduler / dask_local)."""
+WORKER_PRELOAD = ("vibroimpact.sweep.points",)
+"""What a local Dask cluster's workers import as they start, while the client warms the
+kernels, instead of on their first task."""
 
-    def __init__(self, jobs: int, scheduler: str | None, dask_local: int | None):
+
+class Backend:
+    """joblib's loky (jobs > 1), in-process (jobs = 1), or dask (scheduler / dask_local).
+
+    ``meanwhile``: what the client does before the first task (warming the kernels); a local
+    Dask cluster starts in the background while it runs."""
+
+    def __init__(self, jobs: int, scheduler: str | None, dask_local: int | None,
+                 meanwhile=None):
         self.jobs = jobs
         self.scheduler = scheduler
         self.dask_local = dask_local
+        self._meanwhile = meanwhile or (lambda: None)
         self._stack = None
 
     @property
@@ -45,24 +56,53 @@ class Backend:
     def __enter__(self):
         self._stack = contextlib.ExitStack()
         if not self.dask:
+            self._meanwhile()
             return self
         try:
-            from dask.distributed import Client, LocalCluster
+            from dask.distributed import Client
         except ImportError:
             raise ValueError("--scheduler/--dask-local need the optional dask extra: "
                              "pip install 'vibroimpact[dask]'") from None
         if self.scheduler is not None:
+            self._meanwhile()
             try:
                 self.client = self._stack.enter_context(Client(self.scheduler))
             except (OSError, TimeoutError, ValueError) as err:
                 self._stack.close()
                 raise ValueError(f"--scheduler {self.scheduler}: cannot connect ({err})") from None
         else:
-            cluster = self._stack.enter_context(LocalCluster(
-                n_workers=self.dask_local, threads_per_worker=1, processes=True,
-                dashboard_address=None, host="127.0.0.1"))
+            cluster = self._stack.enter_context(self._local_cluster())
             self.client = self._stack.enter_context(Client(cluster))
         return self
+
+    def _local_cluster(self):
+        """A LocalCluster of ``dask_local`` one-thread worker processes, started in a thread
+        while ``meanwhile`` runs here (the two take about a second each)."""
+        from dask.distributed import LocalCluster
+
+        started = {}
+
+        def start():
+            try:
+                started["cluster"] = LocalCluster(
+                    n_workers=self.dask_local, threads_per_worker=1, processes=True,
+                    dashboard_address=None, host="127.0.0.1", preload=list(WORKER_PRELOAD))
+            except BaseException as err:        # re-raised in the caller's thread
+                started["error"] = err
+
+        thread = threading.Thread(target=start, name="vibroimpact-cluster-start", daemon=True)
+        thread.start()
+        try:
+            self._meanwhile()
+        except BaseException:
+            thread.join()
+            if "cluster" in started:
+                started["cluster"].close()
+            raise
+        thread.join()
+        if "error" in started:
+            raise started["error"]
+        return started["cluster"]
 
     def __exit__(self, *exc):
         self._stack.close()

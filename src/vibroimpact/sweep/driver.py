@@ -67,8 +67,8 @@ def _in_memory(spec, checkpoint_dir, resume, jobs, scheduler, dask_local, progre
     if checkpoint_dir is not None:        # the chunking must not change between runs
         store = Checkpoints(os.fspath(checkpoint_dir), spec, kind.plan(spec, 1, None))
         store.check(resume)
-    _warm(spec, jobs, scheduler, dask_local)
-    with Backend(jobs, scheduler, dask_local) as backend:
+    with Backend(jobs, scheduler, dask_local,
+                 meanwhile=lambda: _warm(spec, jobs, scheduler, dask_local)) as backend:
         chunks = (list(store.chunks.values()) if store is not None
                   else kind.plan(spec, backend.workers, None))
         done = store.open() if store is not None else {}
@@ -87,8 +87,8 @@ def _streamed(spec, output, resume, jobs, scheduler, dask_local, progress):
     """Each finished chunk written into ``output`` as it arrives; resumed from the file."""
     kind = SWEEP_KINDS[spec.kind]
     SweepFile.check(output, spec, resume)        # refuse before any work
-    _warm(spec, jobs, scheduler, dask_local)
-    with Backend(jobs, scheduler, dask_local) as backend:
+    with Backend(jobs, scheduler, dask_local,
+                 meanwhile=lambda: _warm(spec, jobs, scheduler, dask_local)) as backend:
         sink = SweepFile.open(output, spec, resume)
         try:
             chunks = kind.plan(spec, backend.workers, ~sink.done)
