@@ -295,14 +295,17 @@ def part_client_zarr(src, tmp, rows):
                 src, CLIENT.format(path=path, out=out, workers=workers))))
 
 
-def part_backends(src, tmp, rows, points, repeats):
+BACKENDS = {"jobs1": ["--jobs", "1"], "jobs2": ["--jobs", "2"],
+            "dask_local1": ["--dask-local", "1"], "dask_local2": ["--dask-local", "2"]}
+
+
+def part_backends(src, tmp, rows, points, repeats, which):
     path = write_sweep(tmp, points)
     files = {}
     walls = {}
     for repeat in range(repeats):                 # interleaved, so drifts hit all alike
-        for label, args in (("jobs1", ["--jobs", "1"]), ("jobs2", ["--jobs", "2"]),
-                            ("dask_local1", ["--dask-local", "1"]),
-                            ("dask_local2", ["--dask-local", "2"])):
+        for label in which:
+            args = BACKENDS[label]
             files[label] = os.path.join(tmp, f"{label}.nc")
             row = python(src, CLI.format(path=path, out=files[label], args=args))
             walls.setdefault(label, []).append(row["wall_s"])
@@ -313,7 +316,8 @@ def part_backends(src, tmp, rows, points, repeats):
                          runs=repeats, wall_s=statistics.median(values)))
     rows.append(dict(part="backends_ratio", tree="this", points=points, runs=repeats,
                      dask_local2_over_jobs2=statistics.median(
-                         d / j for d, j in zip(walls["dask_local2"], walls["jobs2"]))))
+                         d / j for d, j in zip(walls["dask_local2"], walls["jobs2"])),
+                     of_minima=min(walls["dask_local2"]) / min(walls["jobs2"])))
     rows.append(dict(part="backends", tree="this", backend="same_result",
                      **python(src, SAME.format(a=files["jobs2"], b=files["dask_local2"]))))
 
@@ -363,8 +367,11 @@ def main():
                                                     "backends", "kill"])
     ap.add_argument("--repeats", type=int, default=1,
                     help="interleaved runs of the end-to-end sweeps (medians reported)")
+    ap.add_argument("--backends", nargs="*", default=list(BACKENDS), choices=list(BACKENDS),
+                    help="the backends part's runs (jobs2 and dask_local2 always)")
     ap.add_argument("--out", default=os.path.join(HERE, "results", "atlas_scaling.json"))
     args = ap.parse_args()
+    args.backends = [b for b in BACKENDS if b in {*args.backends, "jobs2", "dask_local2"}]
     rows = Rows()
     with tempfile.TemporaryDirectory() as tmp:
         if "load" in args.parts:
@@ -378,7 +385,7 @@ def main():
         if "memory" in args.parts:
             part_memory(SRC, tmp, rows, args.points)
         if "backends" in args.parts:
-            part_backends(SRC, tmp, rows, args.points, args.repeats)
+            part_backends(SRC, tmp, rows, args.points, args.repeats, args.backends)
         if "kill" in args.parts:
             part_kill(SRC, tmp, rows, max(20_000, args.points // 10))
     result = dict(date=time.strftime("%Y-%m-%d"), machine=platform.platform(),

@@ -349,3 +349,19 @@ def test_real_sweep_classes_agree_with_its_labels_and_draw(tmp_path, real_sweep)
     for ext in ("png", "pdf"):
         plot_dataset(ds, tmp_path / f"a.{ext}", dpi=60)
         assert (tmp_path / f"a.{ext}").stat().st_size > 1000
+
+
+def test_the_shipped_atlas_is_at_the_path_the_issue_names():
+    """``sweeps/atlas_omega_amplitude.toml`` in the repository is the packaged example (one
+    file, linked), a 301 x 150 grid of forcing.omega x forcing.amplitude."""
+    from pathlib import Path
+
+    from vibroimpact.sweep import load_sweep
+
+    root = Path(__file__).resolve().parents[1]
+    linked = root / "sweeps" / "atlas_omega_amplitude.toml"
+    packaged = root / "src" / "vibroimpact" / "examples" / "atlas_omega_amplitude.toml"
+    assert linked.resolve() == packaged.resolve()
+    spec = load_sweep(linked)
+    assert [a.path for a in spec.axes] == ["forcing.omega", "forcing.amplitude"]
+    assert spec.shape == (1, 301, 150)

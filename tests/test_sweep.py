@@ -475,6 +475,12 @@ def test_a_local_cluster_starts_while_the_client_prepares():
     ran = []
     with Backend(1, None, 1, meanwhile=lambda: ran.append(threading.current_thread())) as b:
         assert b.workers == 1
+        # its workers run without Dask's profiler (10 % of a point's Python) and have
+        # imported the package as they started
+        probe = b.client.run(lambda: (
+            __import__("dask").config.get("distributed.worker.profile.enabled"),
+            "vibroimpact.sweep.points" in __import__("sys").modules))
+        assert list(probe.values()) == [(False, True)]
     assert ran == [threading.main_thread()]
 
     def fail():

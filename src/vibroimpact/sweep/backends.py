@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import contextlib
+import multiprocessing
 import threading
 
 import joblib
@@ -33,6 +34,16 @@ every worker busy while results travel back, few enough that the client holds li
 WORKER_PRELOAD = ("vibroimpact.sweep.points",)
 """What a local Dask cluster's workers import as they start, while the client warms the
 kernels, instead of on their first task."""
+
+LOCAL_WORKER_CONFIG = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.worker.multiprocessing-method": (
+        "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"),
+}
+"""The local cluster's workers run without Dask's statistical profiler (it walks the task
+thread's stack every 10 ms, holding the GIL: a sweep point's Python was ~10 % slower; there is
+no dashboard to show its profiles), and are forked from a server process where the platform
+has one (closing two spawned workers took ~0.5 s, forked ones ~0.05 s)."""
 
 
 class Backend:
@@ -78,15 +89,18 @@ class Backend:
     def _local_cluster(self):
         """A LocalCluster of ``dask_local`` one-thread worker processes, started in a thread
         while ``meanwhile`` runs here (the two take about a second each)."""
+        import dask
         from dask.distributed import LocalCluster
 
         started = {}
 
         def start():
             try:
-                started["cluster"] = LocalCluster(
-                    n_workers=self.dask_local, threads_per_worker=1, processes=True,
-                    dashboard_address=None, host="127.0.0.1", preload=list(WORKER_PRELOAD))
+                with dask.config.set(LOCAL_WORKER_CONFIG):   # the workers take it with them
+                    started["cluster"] = LocalCluster(
+                        n_workers=self.dask_local, threads_per_worker=1, processes=True,
+                        dashboard_address=None, host="127.0.0.1",
+                        preload=list(WORKER_PRELOAD))
             except BaseException as err:        # re-raised in the caller's thread
                 started["error"] = err
 
