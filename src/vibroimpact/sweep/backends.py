@@ -49,8 +49,9 @@ has one (closing two spawned workers took ~0.5 s, forked ones ~0.05 s)."""
 class Backend:
     """joblib's loky (jobs > 1), in-process (jobs = 1), or dask (scheduler / dask_local).
 
-    ``meanwhile``: what the client does before the first task (warming the kernels); a local
-    Dask cluster starts in the background while it runs."""
+    ``meanwhile``: what the client does before the first task (warming the kernels, creating
+    the output); a local Dask cluster starts in the background while it runs, an external
+    one is connected to first (a wrong address is refused before the output exists)."""
 
     def __init__(self, jobs: int, scheduler: str | None, dask_local: int | None,
                  meanwhile=None):
@@ -67,7 +68,7 @@ class Backend:
     def __enter__(self):
         self._stack = contextlib.ExitStack()
         if not self.dask:
-            self._meanwhile()
+            self._run_meanwhile()
             return self
         try:
             from dask.distributed import Client
@@ -75,16 +76,23 @@ class Backend:
             raise ValueError("--scheduler/--dask-local need the optional dask extra: "
                              "pip install 'vibroimpact[dask]'") from None
         if self.scheduler is not None:
-            self._meanwhile()
             try:
                 self.client = self._stack.enter_context(Client(self.scheduler))
             except (OSError, TimeoutError, ValueError) as err:
                 self._stack.close()
                 raise ValueError(f"--scheduler {self.scheduler}: cannot connect ({err})") from None
+            self._run_meanwhile()
         else:
             cluster = self._stack.enter_context(self._local_cluster())
             self.client = self._stack.enter_context(Client(cluster))
         return self
+
+    def _run_meanwhile(self):
+        try:
+            self._meanwhile()
+        except BaseException:
+            self._stack.close()
+            raise
 
     def _local_cluster(self):
         """A LocalCluster of ``dask_local`` one-thread worker processes, started in a thread

@@ -87,16 +87,22 @@ def _streamed(spec, output, resume, jobs, scheduler, dask_local, progress):
     """Each finished chunk written into ``output`` as it arrives; resumed from the file."""
     kind = SWEEP_KINDS[spec.kind]
     SweepFile.check(output, spec, resume)        # refuse before any work
-    with Backend(jobs, scheduler, dask_local,
-                 meanwhile=lambda: _warm(spec, jobs, scheduler, dask_local)) as backend:
-        sink = SweepFile.open(output, spec, resume)
-        try:
+    opened = []
+
+    def prepare():              # while a local cluster starts (a second or two each)
+        _warm(spec, jobs, scheduler, dask_local)
+        opened.append(SweepFile.open(output, spec, resume))
+
+    try:
+        with Backend(jobs, scheduler, dask_local, meanwhile=prepare) as backend:
+            sink = opened[0]
             chunks = kind.plan(spec, backend.workers, ~sink.done)
             _run_chunks(spec, backend, chunks, set(), {}, sink.starts,
                         lambda cid, arrays: sink.write(arrays), progress,
                         initial=int(np.sum(sink.done)))
-        finally:
-            sink.close()
+    finally:
+        if opened:
+            opened[0].close()
     return open_output(output)
 
 
