@@ -96,7 +96,7 @@ class Backend:
 
     def _local_cluster(self):
         """A LocalCluster of ``dask_local`` one-thread worker processes, started in a thread
-        while ``meanwhile`` runs here (the two take about a second each)."""
+        while ``meanwhile`` runs here (here ~2.6 s and ~1.7 s for a 200k-point sweep)."""
         import dask
         from dask.distributed import LocalCluster
 
