@@ -589,3 +589,20 @@ def naive_free_root(eta0, deta0, omega, phi_i, lo, hi, digits=50):
             else:
                 b = mid
         return a, float(gap(a)[1])
+
+
+def assert_contacts_match(ds, contacts, t_end, time_tol, velocity_atol, depth_rtol,
+                          at_least=1):
+    """A simulated penalty run's contacts against ``naive_penalty``'s that closed before
+    t_end: as many (at least ``at_least``), starts and ends within ``time_tol``, exit
+    velocities within rtol 1e-7 (atol ``velocity_atol``), deepest penetrations within
+    ``depth_rtol``.  Returns the closed reference contacts."""
+    closed = [c for c in contacts if c[1] < t_end]
+    assert ds.impact_time.size == len(closed) >= at_least
+    start = np.array([c[0] for c in closed])
+    end = np.array([c[1] for c in closed])
+    assert np.max(np.abs(ds.impact_time.values - start)) < time_tol
+    assert np.max(np.abs(ds.impact_time.values + ds.contact_duration.values - end)) < time_tol
+    assert np.allclose(ds.velocity_after, [c[3] for c in closed], rtol=1e-7, atol=velocity_atol)
+    assert np.allclose(ds.max_penetration, [c[4] for c in closed], rtol=depth_rtol)
+    return closed

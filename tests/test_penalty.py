@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from naive import naive_penalty, naive_rank_one_eigenvalues
+from naive import assert_contacts_match, naive_penalty, naive_rank_one_eigenvalues
 from vibroimpact import modal, simulate
 from vibroimpact.engine.contact import rank_one_eigh
 from vibroimpact.scene import scene_from_dict
@@ -57,15 +57,9 @@ def test_contacts_match_brute_force_integration(forced):
     ref = naive_penalty(4, 0.5, 1e4, eta0, np.zeros(4), 2.0,
                         F=72.0 if forced else 0.0, Omega=1.63 * math.pi**2 if forced else 0.0,
                         zeta=0.02 if forced else 0.0)
-    closed = [c for c in ref if c[1] < 2.0]
-    assert ds.impact_time.size == len(closed) >= 2
-    start = np.array([c[0] for c in closed])
-    end = np.array([c[1] for c in closed])
-    assert np.max(np.abs(ds.impact_time.values - start)) < 1e-8
-    assert np.max(np.abs(ds.impact_time.values + ds.contact_duration.values - end)) < 1e-8
+    closed = assert_contacts_match(ds, ref, 2.0, time_tol=1e-8, velocity_atol=1e-8,
+                                   depth_rtol=1e-5, at_least=2)
     assert np.allclose(ds.velocity_before, [c[2] for c in closed], rtol=1e-7, atol=1e-8)
-    assert np.allclose(ds.velocity_after, [c[3] for c in closed], rtol=1e-7, atol=1e-8)
-    assert np.allclose(ds.max_penetration, [c[4] for c in closed], rtol=1e-5)
     assert abs(ds.energy_residual) < 1e-10
 
 

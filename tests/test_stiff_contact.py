@@ -13,7 +13,7 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq, minimize_scalar
 
 import naive
-from naive import naive_penalty
+from naive import assert_contacts_match, naive_penalty
 from vibroimpact import modal, simulate
 from vibroimpact.engine import prepare, run
 from vibroimpact.engine.closed_form import modal_tables
@@ -202,16 +202,10 @@ def _compare_with_naive(scene, modes, stiffness, eta0, forcing=None, damping=0.0
     f = forcing or {}
     ref = naive_penalty(modes, 0.5, stiffness, eta0, np.zeros(modes), scene.solver.t_end,
                         F=f.get("amplitude", 0.0), Omega=f.get("omega", 0.0), zeta=damping)
-    closed = [c for c in ref if c[1] < scene.solver.t_end]
-    assert ds.impact_time.size == len(closed) >= 1
-    start = np.array([c[0] for c in closed])
-    end = np.array([c[1] for c in closed])
-    assert np.max(np.abs(ds.impact_time.values - start)) < 1e-10
-    assert np.max(np.abs(ds.impact_time.values + ds.contact_duration.values - end)) < 1e-10
-    assert np.allclose(ds.velocity_after, [c[3] for c in closed], rtol=1e-7, atol=1e-9)
     # the reference samples g at 2001 points per contact (its maximum low by <= 3e-7), with
-    # DOP853's error relative to |eta| ~ 1 (1e-12 of a depth of 1e-6 at K = 1e12)
-    assert np.allclose(ds.max_penetration, [c[4] for c in closed], rtol=rtol)
+    # DOP853's error relative to |eta| ~ 1 (1e-12 of a depth of 1e-6 at K = 1e12): rtol
+    assert_contacts_match(ds, ref, scene.solver.t_end, time_tol=1e-10, velocity_atol=1e-9,
+                          depth_rtol=rtol)
     return ds
 
 
