@@ -185,14 +185,15 @@ def certified_step(t, g, dg, eta, deta, phi_i, flight, allowance, horizon, graze
         else:
             m2_mix += mj
     s = quadratic_step(g, dg, m2_all, allowance, horizon)
-    if (not leaving and s < horizon
-            and max(g2_free + abs(phi_b), 0.0) + m3 * s / 3.0 < CUBIC_GAIN * m2_all):
-        # the cubic bound's curvature over this step is well below M2: worth its cost
+    if not leaving and s < horizon:
         g2 = g2_free + (phi_b * math.sin(forcing_omega * t) if flight.forced else 0.0)
-        # g'' as summed here is within a few rounding units of M2 of the true one
-        s_cubic = cubic_step(g, dg, g2 + 8.0 * UNIT_ROUNDOFF * m2_all, m3, allowance, horizon)
-        if s_cubic > s:
-            s = s_cubic
+        if max(g2, 0.0) + m3 * s / 3.0 < CUBIC_GAIN * m2_all:
+            # the cubic bound's curvature over this step is well below M2: worth its cost
+            # (g'' as summed here is within a few rounding units of M2 of the true one)
+            s_cubic = cubic_step(g, dg, g2 + 8.0 * UNIT_ROUNDOFF * m2_all, m3, allowance,
+                                 horizon)
+            if s_cubic > s:
+                s = s_cubic
     if g0_mix < -graze_window:
         s = max(s, quadratic_step(g0_mix, g1_mix, m2_mix, -graze_window, horizon))
     if s <= 0.0:
