@@ -35,6 +35,12 @@ A bounce needs no step inside it.  Just after an impact whose force drives the b
 step is certified whatever its length, and if it ends inside the stop it holds exactly one
 root, the next impact.  ``bounce_step`` aims a quarter past the return the parabola predicts:
 an accumulating bounce sequence costs one step a bounce instead of ~20 Taylor steps.
+
+Nor does the last approach to a crossing.  Where g' > 0 over a step (g'(t + u) >=
+g' + g'' u - M3 u^2 / 2 > 0) g rises monotonically: the step holds at most one root, and none
+if it ends below the stop.  ``approach_step`` aims just past the crossing the parabola
+predicts; then the root search starts a hair from the root, instead of two or three more
+certified steps closing in on it first.
 """
 
 import math
@@ -52,6 +58,9 @@ BOUNCE_OVERSHOOT = 1.25
 """A bounce step aims this far past the return the parabola predicts (``bounce_step``)."""
 CUBIC_NEWTON_STEPS = 6
 CUBIC_GAIN = 0.5   # try the cubic bound where its curvature is below this fraction of M2
+APPROACH_OVERSHOOT = 1e-4
+"""An approach step aims this fraction past the crossing the parabola predicts
+(``approach_step``)."""
 
 
 @inline_kernel
@@ -233,6 +242,53 @@ def bounce_step(t, g, dg, eta, deta, phi_i, flight, limit):
         return 0.0, ddg
     s = min(BOUNCE_OVERSHOOT * (-dg + math.sqrt(dg * dg - 2.0 * ddg * g)) / ddg, limit)
     return (s if ddg > gap_jerk_bound(eta, deta, phi_i, flight, s) * s else 0.0), ddg
+
+
+@inline_kernel
+def approach_step(t, g, dg, eta, deta, phi_i, flight, horizon, xtol):
+    """A step over which g provably rises, ending just past the crossing that the cubic
+    Taylor polynomial of g predicts, or 0 (needs g < 0 < g').
+
+    Certified steps close in on a crossing geometrically, stopping short of it each time.
+    This one may end past it: with g'(t + u) >= g' + g'' u - M3 u^2 / 2 > 0 over the step
+    (that bound is concave in u, so its value at the step's end decides), g has at most one
+    root in it and none if the step ends below the stop.  Not for a grazing approach, whose
+    crossing float64 resolves only to noise / g' (above ``xtol``): the certified walk and the
+    root search find it as well as it can be found.
+    """
+    if gap_noise(phi_i, eta) >= dg * xtol:
+        return 0.0
+    ddg, d3g = _gap_curvature_and_jerk(t, eta, deta, flight, phi_i)
+    disc = dg * dg - 2.0 * ddg * g
+    if not disc > 0.0:
+        return 0.0        # the parabola turns back short of the stop: a grazing approach
+    s = (-2.0 * g) / (dg + math.sqrt(disc))
+    # one Newton step on the cubic Taylor polynomial: the crossing to O(s^4)
+    slope = dg + s * (ddg + 0.5 * d3g * s)
+    if slope > 0.0:
+        s -= (s * s * s * d3g / 6.0) / slope
+    s = min((1.0 + APPROACH_OVERSHOOT) * s, horizon)
+    if not s > 0.0:
+        return 0.0
+    m3 = gap_jerk_bound(eta, deta, phi_i, flight, s)
+    return s if dg + s * (ddg - 0.5 * m3 * s) > 0.0 else 0.0
+
+
+@inline_kernel
+def _gap_curvature_and_jerk(t, eta, deta, flight, phi_i):
+    """The gap's second and third derivatives at time t from the equation of motion
+    (eta^(3) = b Omega cos(Omega t) - 2 a eta'' - omega^2 eta')."""
+    sin_t = math.sin(flight.forcing_omega * t) if flight.forced else 0.0
+    cos_t = math.cos(flight.forcing_omega * t) if flight.forced else 0.0
+    g2 = 0.0
+    g3 = 0.0
+    for j in range(phi_i.shape[0]):
+        w2 = flight.omega[j] * flight.omega[j]
+        acc = flight.b[j] * sin_t - 2.0 * flight.decay[j] * deta[j] - w2 * eta[j]
+        g2 += phi_i[j] * acc
+        g3 += phi_i[j] * (flight.b[j] * flight.forcing_omega * cos_t
+                          - 2.0 * flight.decay[j] * acc - w2 * deta[j])
+    return g2, g3
 
 
 @inline_kernel

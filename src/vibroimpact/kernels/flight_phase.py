@@ -9,8 +9,8 @@ from . import records as rec
 from . import status as st
 from ._jit import inline_kernel, kernel
 from .decisions import dot
-from .events import (BOUNCE_OVERSHOOT, bounce_step, certified_step, gap_noise,
-                     refine_gap_maximum, refine_gap_root)
+from .events import (BOUNCE_OVERSHOOT, approach_step, bounce_step, certified_step,
+                     gap_curvature, gap_noise, refine_gap_maximum, refine_gap_root)
 from .exact_state import DECISION, EVENT, FLIGHT, Point
 from .flight import flight_state
 
@@ -36,6 +36,7 @@ def flight_step(flight, stop, law, tol, t_end, buf, counters, base, point):
     db = buf.trial_deta
     horizon = min(2.0 * point.step, t_end - t_a)
     bounce = False
+    aimed = False
     if tol.scan_dt > 0.0:
         h = tol.scan_dt
     else:
@@ -53,6 +54,13 @@ def flight_step(flight, stop, law, tol, t_end, buf, counters, base, point):
         if s_bounce > h:
             h = s_bounce
             bounce = True
+        elif not point.leaving and dg_a > 0.0 and h < horizon:
+            # closing in on the stop: the last approach in one step, just past the crossing
+            s_aim = approach_step(t_a, g_a, dg_a, buf.eta, buf.deta, stop.phi, flight, horizon,
+                                  tol.time_rtol * (abs(t_a) + flight.time_scale))
+            if s_aim > h:
+                h = s_aim
+                aimed = True
     t_b = t_end if h >= t_end - t_a else t_a + h
     if t_b <= t_a:
         t_b = np.nextafter(t_a, math.inf)
@@ -84,6 +92,12 @@ def flight_step(flight, stop, law, tol, t_end, buf, counters, base, point):
     guess = math.nan
     if bounce:
         t_lo, g_lo, guess, bounce = _bounce_bracket(t_a, t_b, base, flight, stop, buf)
+    elif aimed and dg_b > 0.0:
+        # a hair past the root: its second-order Taylor estimate from the step's end, on the
+        # safe side by one float (the search is then often done at its first point)
+        d = g_b / dg_b
+        ddg_b = gap_curvature(t_b, eb, db, flight, stop.phi)
+        guess = np.nextafter(t_b - d - (0.5 * ddg_b / dg_b) * d * d, -math.inf)
     if point.leaving and not law.penalty and not bounce:
         # back into the stop within one certified step of leaving it
         return point, t_a, DECISION, st.OK
