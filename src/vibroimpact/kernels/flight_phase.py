@@ -12,6 +12,10 @@ from .decisions import dot
 from .events import (BOUNCE_OVERSHOOT, approach_step, bounce_step, certified_step,
                      gap_curvature, gap_noise, refine_gap_maximum, refine_gap_root)
 from .exact_state import DECISION, EVENT, FLIGHT, Point
+
+AIM_FIRST = 0.25
+"""An approach is aimed before any certified step is tried where the crossing is this
+fraction of the fastest mode's 1 / omega away (at g's rate there)."""
 from .flight import flight_state
 
 
@@ -41,6 +45,7 @@ def flight_step(flight, stop, law, tol, t_end, buf, counters, base, point):
         h = tol.scan_dt
     else:
         s_bounce = 0.0
+        s_aim = 0.0
         taylor_only = point.leaving
         if point.leaving:
             # just off the stop: the whole bounce in one step where convexity certifies it
@@ -49,18 +54,25 @@ def flight_step(flight, stop, law, tol, t_end, buf, counters, base, point):
             # pulled away from the stop (a release at zero force): no bounce for the chatter
             # rule to hand over, so every bound may certify the step
             taylor_only = ddg >= 0.0
-        h = certified_step(t_a, g_a, dg_a, buf.eta, buf.deta, stop.phi, flight, tol.penetration,
-                           horizon, tol.grazing_window, taylor_only)
-        if s_bounce > h:
-            h = s_bounce
-            bounce = True
-        elif not point.leaving and dg_a > 0.0 and h < horizon:
-            # closing in on the stop: the last approach in one step, just past the crossing
-            s_aim = approach_step(t_a, g_a, dg_a, buf.eta, buf.deta, stop.phi, flight, horizon,
-                                  tol.time_rtol * (abs(t_a) + flight.time_scale))
-            if s_aim > h:
-                h = s_aim
-                aimed = True
+        elif dg_a > 0.0 and -g_a < AIM_FIRST * dg_a * flight.time_scale:
+            # the crossing a small fraction of the fastest period away: aim first, where the
+            # Taylor prediction is good enough that no certified step would go further
+            s_aim = _approach(t_a, g_a, dg_a, horizon, flight, stop, tol, buf)
+        if s_aim > 0.0:
+            h = s_aim
+            aimed = True
+        else:
+            h = certified_step(t_a, g_a, dg_a, buf.eta, buf.deta, stop.phi, flight,
+                               tol.penetration, horizon, tol.grazing_window, taylor_only)
+            if s_bounce > h:
+                h = s_bounce
+                bounce = True
+            elif not point.leaving and dg_a > 0.0 and h < horizon:
+                # closing in on the stop: the last approach in one step, past the crossing
+                s_aim = _approach(t_a, g_a, dg_a, horizon, flight, stop, tol, buf)
+                if s_aim > h:
+                    h = s_aim
+                    aimed = True
     t_b = t_end if h >= t_end - t_a else t_a + h
     if t_b <= t_a:
         t_b = np.nextafter(t_a, math.inf)
@@ -111,6 +123,12 @@ def flight_step(flight, stop, law, tol, t_end, buf, counters, base, point):
     if not ok:
         return point, t_a, FLIGHT, st.ROOT_FAILED
     return point, t_star, EVENT, st.OK
+
+
+@inline_kernel
+def _approach(t_a, g_a, dg_a, horizon, flight, stop, tol, buf):
+    return approach_step(t_a, g_a, dg_a, buf.eta, buf.deta, stop.phi, flight, horizon,
+                         tol.time_rtol * (abs(t_a) + flight.time_scale))
 
 
 @kernel
