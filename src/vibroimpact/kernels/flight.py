@@ -42,6 +42,7 @@ state (eta, eta') there.  Every state of the segment is propagated from it, so n
 error accumulates inside a segment."""
 
 PHI1_SERIES_RADIUS = 0.25  # |z| below which phi1 uses its Taylor series (13 terms: < 3e-18)
+_RECIPROCALS = 1.0 / np.arange(1.0, 15.0)     # _RECIPROCALS[k] = 1 / (k + 1)
 
 
 @inline_kernel
@@ -60,10 +61,10 @@ def _phi1_series(z):
         terms = 13
     acc = 1.0 + 0.0j
     for k in range(terms, 0, -1):
-        # (acc z) / (k + 1) by parts: numba divides a complex by a real as by a complex
-        # (Smith's algorithm, the same bits for finite values) at twice the cost
+        # (acc z) / (k + 1) by parts, as a product: a division is the longest link of this
+        # dependent chain (and numba divides a complex by a real as by a complex)
         w = acc * z
-        acc = complex(1.0 + w.real / (k + 1), w.imag / (k + 1))
+        acc = complex(1.0 + w.real * _RECIPROCALS[k], w.imag * _RECIPROCALS[k])
     return acc
 
 
