@@ -31,6 +31,7 @@ stop mode k whose coordinate z_k they make up."""
 
 TAYLOR_RADIUS = 0.5      # (omega + Omega + a) H below which a near-resonant mode uses Taylor
 TAYLOR_TERMS = 17        # 0.5^17 / 17! < 1e-19
+_INVERSE = 1.0 / np.arange(1.0, 2.0 * TAYLOR_TERMS)      # _INVERSE[k] = 1 / (k + 1)
 
 AuditTables = namedtuple("AuditTables", ["flight", "free", "stop"])
 """The closed-form audit's per-call constants (``audit_tables``): ``flight`` the per-mode
@@ -393,15 +394,16 @@ def _short_mode(e0, v0, a, om, b, phase, omega_f, length):
     for k in range(TAYLOR_TERMS):
         vel[k] = vel_k
         force[k] = p.imag
-        eta_next = length * vel_k / (k + 1)
-        vel_k = length * (-2.0 * a * vel_k - om * om * eta_k + b * force[k]) / (k + 1)
+        # products with 1/(k + 1), not divisions: these are dependent chains
+        eta_next = length * vel_k * _INVERSE[k]
+        vel_k = length * (-2.0 * a * vel_k - om * om * eta_k + b * force[k]) * _INVERSE[k]
         eta_k = eta_next
-        p = p * step / (k + 1)
+        p = p * (step * _INVERSE[k])
     work = 0.0
     damped = 0.0
     for k in range(TAYLOR_TERMS):
         for q in range(TAYLOR_TERMS):
-            inv = 1.0 / (k + q + 1)
+            inv = _INVERSE[k + q]
             work += force[k] * vel[q] * inv
             damped += vel[k] * vel[q] * inv
     return b * length * work, 2.0 * a * length * damped

@@ -58,13 +58,15 @@ def psi_table(x, out, top):
     else:
         out[0] = (ex - 1.0) / x
     k = min(top, int(size))
-    for p in range(1, k + 1):
-        out[p] = (ex - p * out[p - 1]) / x
+    if k >= 1:
+        inv_x = 1.0 / x
+        for p in range(1, k + 1):
+            out[p] = (ex - p * out[p - 1]) * inv_x
     if k < top:
         start = top + 20 + 3 * int(size)
         psi = ex / (start + 1.0)
         for p in range(start, k + 1, -1):
-            psi = (ex - x * psi) / p
+            psi = (ex - x * psi) * (1.0 / p)
             if p - 1 <= top:
                 out[p - 1] = psi
 
@@ -87,8 +89,8 @@ def pair_integral(kind1, l1, s1, kind2, l2, s2, length, psi):
             p2 = 1.0 + 0.0j             # d2^m / (m+1)!
             for m in range(order - n):
                 total += p1 * p2 * psi[n + m + 2]
-                p2 = p2 * d2 / (m + 2)
-            p1 = p1 * d1 / (n + 2)
+                p2 = p2 * (d2 * (1.0 / (m + 2)))
+            p1 = p1 * (d1 * (1.0 / (n + 2)))
         return length * length * length * total
     if kind1 == J_ATOM:                 # E . J with the exponential first
         return length * length * exp_dd(l2 + s1, l1 - s1, length)
@@ -129,7 +131,7 @@ def exp_dd(u, v, length):
     for k in range(1, terms):
         yk = yk * y
         h = x * h + yk
-        term = term / (k + 2)
+        term = term * (1.0 / (k + 2))      # the division off the dependent chain
         total += h * term
     return total
 
