@@ -160,3 +160,92 @@ def test_bounce_step_is_convex_with_one_return(n, zeta):
             first = np.argmax(g > scale)               # once inside the stop it stays in:
             assert np.all(g[first:] > -scale)           # one crossing, the return
     assert proved >= 20 and crossed >= 10, (proved, crossed)
+
+
+def _gap_derivatives(t0, eta, deta, omega, zeta, b, phi):
+    """(g'', g''') at t0 from the equation of motion, summed plainly."""
+    a = zeta * omega
+    acc = b * math.sin(OMEGA_F * t0) - 2 * a * deta - omega**2 * eta
+    jerk = b * OMEGA_F * math.cos(OMEGA_F * t0) - 2 * a * acc - omega**2 * deta
+    return phi @ acc, phi @ jerk
+
+
+@pytest.mark.parametrize("n, zeta", [(4, 0.0), (16, 0.02), (64, 0.0)])
+def test_departure_step_stays_off_the_stop(n, zeta):
+    """Leaving the stop as after a release at zero force (g ~ 0, g' <= 0, g'' <= 0,
+    g''' < 0): the quartic bound's step keeps the gap below the allowance (dense samples of
+    the textbook closed form), and is far longer than the Taylor step at least somewhere."""
+    rng = np.random.default_rng(20 + n)
+    modes, flight, phi = _many_modes(n, zeta)
+    allowance = 1e-12
+    tried = longer = 0
+    w2 = modes.omega**2
+    v = phi * w2 - phi * (phi @ (phi * w2)) / (phi @ phi)    # moves g'', not the gap
+    for trial in range(200):
+        t0 = rng.uniform(0.0, 3.0)
+        eta, deta = _after_impulse(rng, modes.omega, phi, -10.0 ** rng.uniform(-15, -10),
+                                   -10.0 ** rng.uniform(-12, -6))
+        # set g'' and g''' (both linear in shifts of eta and eta' along v) as just after a
+        # release: g'' a little below zero, g''' below zero
+        target = np.array([-10.0 ** rng.uniform(-9, -3), -10.0 ** rng.uniform(0, 4)])
+
+        def derivatives(c):
+            return np.array(_gap_derivatives(t0, eta + c[0] * v, deta + c[1] * v,
+                                             modes.omega, zeta, modes.b, phi))
+        base = derivatives(np.zeros(2))
+        jac = np.column_stack([derivatives(np.eye(2)[k]) - base for k in range(2)])
+        c = np.linalg.solve(jac, target - base)
+        eta, deta = eta + c[0] * v, deta + c[1] * v
+        gap, rate = phi @ eta - 1.0, phi @ deta
+        g2, g3 = _gap_derivatives(t0, eta, deta, modes.omega, zeta, modes.b, phi)
+        if not (rate <= 0.0 and gap < 0.0 and g2 <= 0.0 and g3 < 0.0):
+            continue
+        tried += 1
+        horizon = 10.0 ** rng.uniform(-4, -1)
+        s = certified_step(t0, gap, rate, eta, deta, phi, flight, allowance, horizon, 1e-2, False)
+        assert 0.0 < s <= horizon
+        u = np.linspace(0.0, s, 1501)
+        g = -1.0 * np.ones_like(u)
+        for j in range(modes.omega.size):
+            g += phi[j] * _mode_at(eta[j], deta[j], t0, u, modes.omega[j], zeta, modes.b[j])
+        assert g.max() <= allowance + 1e-13 * (1.0 + np.sum(np.abs(phi * eta))), (trial, s)
+        amp = np.sqrt(deta**2 + modes.omega**2 * eta**2) + np.abs(modes.b) * horizon
+        m2 = np.sum(np.abs(phi) * (np.abs(modes.b) + (modes.omega + 2 * modes.decay) * amp))
+        longer += s > 10.0 * quadratic_step(gap, rate, m2, allowance, horizon)
+    assert tried >= 20 and longer >= tried // 4, (tried, longer)
+
+
+@pytest.mark.parametrize("n, zeta", [(4, 0.0), (16, 0.02)])
+def test_approach_step_rises_and_ends_just_past_the_crossing(n, zeta):
+    """Closing in on the stop (g < 0 < g'): an approach step holds a rising gap (dense samples
+    of the textbook closed form: no fall, so at most one crossing), and where the gap crosses
+    inside it (from within a quarter of the fastest mode's 1 / omega, as flight_step aims
+    first), the step ends past it by at most 1 % of its length (1e-4 past the predicted
+    crossing is aimed for; the cubic prediction's error adds to it as the step grows)."""
+    from vibroimpact.kernels.events import approach_step
+
+    rng = np.random.default_rng(40 + n)
+    modes, flight, phi = _many_modes(n, zeta)
+    aimed = crossed = 0
+    for trial in range(300):
+        t0 = rng.uniform(0.0, 3.0)
+        rate = 10.0 ** rng.uniform(-1, 2)
+        # the crossing up to a quarter of the fastest mode's 1 / omega away, as flight_step
+        # aims first
+        gap = -rate * 10.0 ** rng.uniform(-6, math.log10(0.25)) / modes.omega.max()
+        eta, deta = _after_impulse(rng, modes.omega, phi, gap, rate)
+        s = approach_step(t0, gap, rate, eta, deta, phi, flight, 1.0, 1e-15 * (t0 + 1.0))
+        if s == 0.0:
+            continue
+        aimed += 1
+        u = np.linspace(0.0, s, 4001)
+        g = -1.0 * np.ones_like(u)
+        for j in range(modes.omega.size):
+            g += phi[j] * _mode_at(eta[j], deta[j], t0, u, modes.omega[j], zeta, modes.b[j])
+        scale = 1e-13 * (1.0 + np.sum(np.abs(phi * eta)))
+        assert np.all(np.diff(g) >= -scale), trial
+        if g[-1] > 0.0:
+            crossed += 1
+            first = np.argmax(g > 0.0)
+            assert u[first] >= 0.99 * s, (trial, u[first] / s)
+    assert aimed >= 100 and crossed >= aimed // 2, (aimed, crossed)

@@ -149,10 +149,11 @@ def certified_step(t, g, dg, eta, deta, phi_i, flight, allowance, horizon, graze
     time of the point, for the forcing in g''; ``leaving``: the point is on the stop, just
     after an impact).
 
-    Three valid bounds, the largest step wins: the Taylor bound of the module docstring; a
+    Four valid bounds, the largest step wins: the Taylor bound of the module docstring; a
     mixed one in which each fast mode whose contribution over the horizon is better bounded
     by its amplitude band |phi_j| (A_j + |b_j| H) / omega_j enters as that constant instead of
-    through M2; and the cubic bound with the exact g'' (``cubic_step``).  Far from the stop
+    through M2; the cubic bound with the exact g'' (``cubic_step``); and, moving away from
+    the stop with g', g'', g''' <= 0, a quartic one with M4 >= |g''''|.  Far from the stop
     the band keeps high modes from throttling the step; near it the cubic bound does (steps
     short against the fast modes' periods), and the convergence to a root remains.
     The mixed bound is only used where it keeps g below -graze_window, so every approach
@@ -175,16 +176,20 @@ def certified_step(t, g, dg, eta, deta, phi_i, flight, allowance, horizon, graze
     g2_free = 0.0          # g'' = g2_free + sin(Omega t) phi_b
     phi_b = 0.0
     m3 = 0.0
+    m4 = 0.0
     for j in range(omega.shape[0]):
         amp_h = math.sqrt(deta[j] * deta[j] + omega[j] * omega[j] * eta[j] * eta[j]) \
             + abs_b[j] * horizon
         aphi = abs(phi_i[j])
+        w2 = omega[j] * omega[j]
         mj = aphi * (abs_b[j] + wfac[j] * amp_h)
         m2_all += mj
-        g2_free -= phi_i[j] * (2.0 * decay[j] * deta[j] + omega[j] * omega[j] * eta[j])
+        g2_free -= phi_i[j] * (2.0 * decay[j] * deta[j] + w2 * eta[j])
         phi_b += phi_i[j] * b[j]
-        m3 += aphi * (abs_b[j] * forcing_omega + omega[j] * omega[j] * amp_h) \
-            + 2.0 * decay[j] * mj
+        m3_j = aphi * (abs_b[j] * forcing_omega + w2 * amp_h) + 2.0 * decay[j] * mj
+        m3 += m3_j
+        # eta'''' = -b Omega^2 sin(Omega t) - 2 a eta''' - omega^2 eta''
+        m4 += aphi * abs_b[j] * forcing_omega * forcing_omega + 2.0 * decay[j] * m3_j + w2 * mj
         pos = phi_i[j] * eta[j]
         vel = phi_i[j] * deta[j]
         band = aphi * amp_h / omega[j]
@@ -203,6 +208,14 @@ def certified_step(t, g, dg, eta, deta, phi_i, flight, allowance, horizon, graze
                                  horizon)
             if s_cubic > s:
                 s = s_cubic
+        if dg <= 0.0 and g2 + 8.0 * UNIT_ROUNDOFF * m2_all <= 0.0:
+            # moving away from the stop, and ever faster (after a release at zero force):
+            # with g''' < 0 too, g + g' u + g'' u^2/2 + u^3 (g''' + M4 u / 4) / 6 <= g for
+            # u <= -4 g''' / M4, where Taylor steps would creep away
+            g3 = _gap_curvature_and_jerk(t, eta, deta, flight, phi_i)[1] \
+                + 8.0 * UNIT_ROUNDOFF * m3
+            if g3 < 0.0:
+                s = max(s, min(horizon, -4.0 * g3 / m4))
     if g0_mix < -graze_window:
         s = max(s, quadratic_step(g0_mix, g1_mix, m2_mix, -graze_window, horizon))
     if s <= 0.0:

@@ -137,10 +137,10 @@ def _bounce_bracket(t_a, t_b, base, flight, stop, buf):
     (t_lo, g_lo, guess, resolved).
 
     g is convex on the step, below zero between the stop it left and the return, so the
-    return the parabola predicted (1 / BOUNCE_OVERSHOOT of the step) is tried first: on the safe side it is
-    the bracket's end and its Newton point the start; else the step's middle is the end and
-    the prediction the start.  ``resolved`` is False when neither is clearly off the stop
-    (a bounce too shallow for float64).
+    return the parabola predicted (1 / BOUNCE_OVERSHOOT of the step) is tried first: on the
+    safe side it is the bracket's end, else the step's middle is.  The search starts at the
+    root's second-order Taylor estimate from there, a float on the safe side.  ``resolved``
+    is False when neither is clearly off the stop (a bounce too shallow for float64).
     """
     eta = buf.scratch_eta
     deta = buf.scratch_deta
@@ -148,12 +148,17 @@ def _bounce_bracket(t_a, t_b, base, flight, stop, buf):
     flight_state(t_p - base.t, base.phase, base.eta, base.deta, flight, eta, deta)
     g_p = dot(stop.phi, eta) - 1.0
     dg_p = dot(stop.phi, deta)
+    guess = t_p
+    if dg_p > 0.0:
+        d = -g_p / dg_p
+        ddg_p = gap_curvature(t_p, eta, deta, flight, stop.phi)
+        guess = np.nextafter(t_p + d - (0.5 * ddg_p / dg_p) * d * d, -math.inf)
     if g_p < -gap_noise(stop.phi, eta):
-        return t_p, g_p, (t_p - g_p / dg_p if dg_p > 0.0 else math.nan), True
+        return t_p, g_p, guess, True
     t_m = 0.5 * (t_a + t_b)
     flight_state(t_m - base.t, base.phase, base.eta, base.deta, flight, eta, deta)
     g_m = dot(stop.phi, eta) - 1.0
-    return t_m, g_m, t_p, g_m < -gap_noise(stop.phi, eta)
+    return t_m, g_m, guess, g_m < -gap_noise(stop.phi, eta)
 
 
 @inline_kernel
