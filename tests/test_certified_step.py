@@ -83,9 +83,7 @@ def test_certified_step_keeps_the_gap_below_the_allowance(n, zeta, forced):
         s = certified_step(t0, gap, rate, eta, deta, phi, flight, allowance, horizon, 1e-2, False)
         assert 0.0 < s <= horizon
         u = np.linspace(0.0, s, 1501)
-        g = -1.0 * np.ones_like(u)
-        for j in range(modes.omega.size):
-            g += phi[j] * _mode_at(eta[j], deta[j], t0, u, modes.omega[j], zeta, modes.b[j])
+        g = _gap_at(eta, deta, t0, u, modes, zeta, phi)
         assert g.max() <= allowance + 1e-13, (trial, g.max(), s)
 
 
@@ -103,6 +101,14 @@ def _mode_at(eta0, deta0, t0, u, omega, zeta, b):
     part = pa * np.sin(OMEGA_F * (t0 + u)) + pb * np.cos(OMEGA_F * (t0 + u))
     hom, _ = naive.closed_form_flight(eta0 - part0, deta0 - dpart0, u, omega, zeta, 0.0, 1.0)
     return hom + part
+
+
+def _gap_at(eta, deta, t0, u, modes, zeta, phi):
+    """g(t0 + u) of the textbook closed form, mode by mode (``_mode_at``)."""
+    g = -1.0 * np.ones_like(u)
+    for j in range(modes.omega.size):
+        g += phi[j] * _mode_at(eta[j], deta[j], t0, u, modes.omega[j], zeta, modes.b[j])
+    return g
 
 
 def test_cubic_bound_lengthens_the_steps_of_a_micro_impact():
@@ -205,9 +211,7 @@ def test_departure_step_stays_off_the_stop(n, zeta):
         s = certified_step(t0, gap, rate, eta, deta, phi, flight, allowance, horizon, 1e-2, False)
         assert 0.0 < s <= horizon
         u = np.linspace(0.0, s, 1501)
-        g = -1.0 * np.ones_like(u)
-        for j in range(modes.omega.size):
-            g += phi[j] * _mode_at(eta[j], deta[j], t0, u, modes.omega[j], zeta, modes.b[j])
+        g = _gap_at(eta, deta, t0, u, modes, zeta, phi)
         assert g.max() <= allowance + 1e-13 * (1.0 + np.sum(np.abs(phi * eta))), (trial, s)
         amp = np.sqrt(deta**2 + modes.omega**2 * eta**2) + np.abs(modes.b) * horizon
         m2 = np.sum(np.abs(phi) * (np.abs(modes.b) + (modes.omega + 2 * modes.decay) * amp))
@@ -239,9 +243,7 @@ def test_approach_step_rises_and_ends_just_past_the_crossing(n, zeta):
             continue
         aimed += 1
         u = np.linspace(0.0, s, 4001)
-        g = -1.0 * np.ones_like(u)
-        for j in range(modes.omega.size):
-            g += phi[j] * _mode_at(eta[j], deta[j], t0, u, modes.omega[j], zeta, modes.b[j])
+        g = _gap_at(eta, deta, t0, u, modes, zeta, phi)
         scale = 1e-13 * (1.0 + np.sum(np.abs(phi * eta)))
         assert np.all(np.diff(g) >= -scale), trial
         if g[-1] > 0.0:
