@@ -38,9 +38,10 @@ an accumulating bounce sequence costs one step a bounce instead of ~20 Taylor st
 
 Nor does the last approach to a crossing.  Where g' > 0 over a step (g'(t + u) >=
 g' + g'' u - M3 u^2 / 2 > 0) g rises monotonically: the step holds at most one root, and none
-if it ends below the stop.  ``approach_step`` aims just past the crossing the parabola
-predicts; then the root search starts a hair from the root, instead of two or three more
-certified steps closing in on it first.
+if it ends below the stop.  ``approach_step`` aims just past the crossing the cubic Taylor
+polynomial predicts; then the root search starts a hair from the root
+(``safe_root_estimate``), instead of two or three more certified steps closing in on it
+first.
 """
 
 import math
@@ -59,8 +60,8 @@ BOUNCE_OVERSHOOT = 1.25
 CUBIC_NEWTON_STEPS = 6
 CUBIC_GAIN = 0.5   # try the cubic bound where its curvature is below this fraction of M2
 APPROACH_OVERSHOOT = 1e-4
-"""An approach step aims this fraction past the crossing the parabola predicts
-(``approach_step``)."""
+"""An approach step aims this fraction past the crossing the cubic Taylor polynomial
+predicts (``approach_step``)."""
 
 
 @inline_kernel
@@ -285,6 +286,15 @@ def approach_step(t, g, dg, eta, deta, phi_i, flight, horizon, xtol):
         return 0.0
     m3 = gap_jerk_bound(eta, deta, phi_i, flight, s)
     return s if dg + s * (ddg - 0.5 * m3 * s) > 0.0 else 0.0
+
+
+@inline_kernel
+def safe_root_estimate(t, g, dg, ddg):
+    """The root of g near t to second order, t - d - (g'' / 2g') d^2 with d = g / g', one
+    float below it (the safe side of a rising gap): where a root search started a hair from
+    the root begins, so that it is often done at its first point."""
+    d = g / dg
+    return np.nextafter(t - d - (0.5 * ddg / dg) * d * d, -math.inf)
 
 
 @inline_kernel

@@ -10,13 +10,14 @@ from . import status as st
 from ._jit import inline_kernel, kernel
 from .decisions import dot
 from .events import (BOUNCE_OVERSHOOT, approach_step, bounce_step, certified_step,
-                     gap_curvature, gap_noise, refine_gap_maximum, refine_gap_root)
+                     gap_curvature, gap_noise, refine_gap_maximum, refine_gap_root,
+                     safe_root_estimate)
 from .exact_state import DECISION, EVENT, FLIGHT, Point
+from .flight import flight_state
 
 AIM_FIRST = 0.25
 """An approach is aimed before any certified step is tried where the crossing is this
 fraction of the fastest mode's 1 / omega away (at g's rate there)."""
-from .flight import flight_state
 
 
 @inline_kernel
@@ -107,9 +108,7 @@ def flight_step(flight, stop, law, tol, t_end, buf, counters, base, point):
     elif aimed and dg_b > 0.0:
         # a hair past the root: its second-order Taylor estimate from the step's end, on the
         # safe side by one float (the search is then often done at its first point)
-        d = g_b / dg_b
-        ddg_b = gap_curvature(t_b, eb, db, flight, stop.phi)
-        guess = np.nextafter(t_b - d - (0.5 * ddg_b / dg_b) * d * d, -math.inf)
+        guess = safe_root_estimate(t_b, g_b, dg_b, gap_curvature(t_b, eb, db, flight, stop.phi))
     if point.leaving and not law.penalty and not bounce:
         # back into the stop within one certified step of leaving it
         return point, t_a, DECISION, st.OK
@@ -150,9 +149,8 @@ def _bounce_bracket(t_a, t_b, base, flight, stop, buf):
     dg_p = dot(stop.phi, deta)
     guess = t_p
     if dg_p > 0.0:
-        d = -g_p / dg_p
-        ddg_p = gap_curvature(t_p, eta, deta, flight, stop.phi)
-        guess = np.nextafter(t_p + d - (0.5 * ddg_p / dg_p) * d * d, -math.inf)
+        guess = safe_root_estimate(t_p, g_p, dg_p, gap_curvature(t_p, eta, deta, flight,
+                                                                   stop.phi))
     if g_p < -gap_noise(stop.phi, eta):
         return t_p, g_p, guess, True
     t_m = 0.5 * (t_a + t_b)
