@@ -6,6 +6,7 @@ seconds; the expensive pieces (loky workers, a Dask LocalCluster) are started on
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import time
@@ -492,6 +493,26 @@ def test_a_local_cluster_starts_while_the_client_prepares():
     while set(multiprocessing.active_children()) - others and time.monotonic() < deadline:
         time.sleep(0.1)
     assert set(multiprocessing.active_children()) - others == set()
+
+
+def test_a_local_cluster_that_fails_to_start_leaves_no_output(monkeypatch, small_spec,
+                                                              tmp_path):
+    """The output is created while the cluster starts; if the cluster then fails, the file
+    this run created is removed (nothing of the run is in it), and the error is raised."""
+    pytest.importorskip("distributed")
+    from vibroimpact.sweep.backends import Backend
+
+    @contextlib.contextmanager
+    def broken(self):                   # as _local_cluster: the client prepares, then
+        self._meanwhile()               # the cluster's start fails
+        raise OSError("no ports left")
+        yield
+
+    monkeypatch.setattr(Backend, "_local_cluster", broken)
+    path = tmp_path / "atlas.nc"
+    with pytest.raises(OSError, match="no ports left"):
+        run_sweep(small_spec, output=str(path), dask_local=1)
+    assert not path.exists()
 
 
 def test_missing_dask_is_a_clear_error(monkeypatch, small_spec):

@@ -87,7 +87,9 @@ def _streamed(spec, output, resume, jobs, scheduler, dask_local, progress):
     """Each finished chunk written into ``output`` as it arrives; resumed from the file."""
     kind = SWEEP_KINDS[spec.kind]
     SweepFile.check(output, spec, resume)        # refuse before any work
+    created = not os.path.exists(output)
     opened = []
+    started = False
 
     def prepare():              # while a local cluster starts (a second or two each)
         _warm(spec, jobs, scheduler, dask_local)
@@ -95,6 +97,7 @@ def _streamed(spec, output, resume, jobs, scheduler, dask_local, progress):
 
     try:
         with Backend(jobs, scheduler, dask_local, meanwhile=prepare) as backend:
+            started = True
             sink = opened[0]
             chunks = kind.plan(spec, backend.workers, ~sink.done)
             _run_chunks(spec, backend, chunks, set(), {}, sink.starts,
@@ -103,7 +106,19 @@ def _streamed(spec, output, resume, jobs, scheduler, dask_local, progress):
     finally:
         if opened:
             opened[0].close()
+            if created and not started:
+                # the backend never started (a local cluster that failed): nothing of this
+                # run is in the file, so it goes and the next run needs no --resume
+                _remove_output(output)
     return open_output(output)
+
+
+def _remove_output(path):
+    """Remove a sweep output: a netCDF file or a zarr directory."""
+    if os.path.isdir(path):
+        shutil.rmtree(path, ignore_errors=True)
+    elif os.path.exists(path):
+        os.remove(path)
 
 
 def _warm(spec, jobs, scheduler, dask_local):
