@@ -55,7 +55,9 @@ def flight_step(flight, stop, law, tol, t_end, buf, counters, base, point):
             # pulled away from the stop (a release at zero force): no bounce for the chatter
             # rule to hand over, so every bound may certify the step
             taylor_only = ddg >= 0.0
-        elif dg_a > 0.0 and -g_a < AIM_FIRST * dg_a * flight.time_scale:
+        aim_first = (not point.leaving and dg_a > 0.0
+                     and -g_a < AIM_FIRST * dg_a * flight.time_scale)
+        if aim_first:
             # the crossing a small fraction of the fastest period away: aim first, where the
             # Taylor prediction is good enough that no certified step would go further
             s_aim = _approach(t_a, g_a, dg_a, horizon, flight, stop, tol, buf)
@@ -68,7 +70,7 @@ def flight_step(flight, stop, law, tol, t_end, buf, counters, base, point):
             if s_bounce > h:
                 h = s_bounce
                 bounce = True
-            elif not point.leaving and dg_a > 0.0 and h < horizon:
+            elif not point.leaving and dg_a > 0.0 and h < horizon and not aim_first:
                 # closing in on the stop: the last approach in one step, past the crossing
                 s_aim = _approach(t_a, g_a, dg_a, horizon, flight, stop, tol, buf)
                 if s_aim > h:
