@@ -8,13 +8,16 @@ sources are hashed together, and numba's cached code for them is dropped whereve
 it (the package's ``__pycache__``, ``NUMBA_CACHE_DIR``, or a user-wide folder: the folder is
 asked of numba's own cache locator) when the hash differs from the one recorded there.
 Importing the package also installs the notice that says when kernels are compiled rather
-than loaded from that cache (``vibroimpact.compiling``).
+than loaded from that cache (``vibroimpact.compiling``), and the linear-time copy in numba's
+IR inliner (``_inlining``; ``VIBROIMPACT_STOCK_INLINER=1`` leaves numba's own).
 """
 
 import hashlib
+import os
 from pathlib import Path
 
 from ..compiling import install_notice
+from . import _inlining
 
 STAMP = "kernel-sources.sha256"
 
@@ -74,3 +77,5 @@ def invalidate_stale_cache(folder: Path = Path(__file__).parent, caches=None) ->
 
 invalidate_stale_cache()
 install_notice()
+if os.environ.get("VIBROIMPACT_STOCK_INLINER", "") in ("", "0"):
+    _inlining.install()
