@@ -50,7 +50,11 @@ def strobe(scene, x, periods):
 
 def test_switched_orbits_are_doubled_not_the_period_one_orbit_twice(branches):
     """Every point of both doubled branches: the engine's run of 2 periods from its state comes
-    back to it with 4 impacts (the period-1 orbit's 2, twice), the run of 1 period does not."""
+    back to it with 4 impacts (the period-1 orbit's 2, twice), the run of 1 period does not.
+    Not the point where a branch ends at a grazing: a flight touches the stop there (its
+    clearance is zero to rounding, test_where_the_doubled_branches_end), so whether a run
+    from that state, periodic to the shooting tolerance, registers a fifth, grazing impact is
+    decided by the last digits of the state."""
     spec, p, d0, d1 = branches
     base = spec.base
     for d, k in ((d0, 0), (d1, 1)):
@@ -58,7 +62,8 @@ def test_switched_orbits_are_doubled_not_the_period_one_orbit_twice(branches):
         assert d.attrs["switched_at"] == float(p.special_omega.values[k])
         assert f"special[{k}], period_doubling at forcing.omega" in d.attrs["switched_from"]
         assert abs(float(d.omega_ratio[0]) - float(p.special_omega_ratio[k])) < 1e-5
-        for i in range(d.sizes["point"]):
+        grazing_end = d.attrs["end_reason"].startswith("grazing")
+        for i in range(d.sizes["point"] - (1 if grazing_end else 0)):
             scene = with_value(base, "forcing.omega", float(d.omega[i]))
             x = state(d, i)
             twice, impacts = strobe(scene, x, 2)

@@ -251,3 +251,36 @@ def test_approach_step_rises_and_ends_just_past_the_crossing(n, zeta):
             first = np.argmax(g > 0.0)
             assert u[first] >= 0.99 * s, (trial, u[first] / s)
     assert aimed >= 100 and crossed >= aimed // 2, (aimed, crossed)
+
+
+@pytest.mark.parametrize("n, zeta", [(4, 0.0), (4, 0.02)])
+def test_a_farther_approach_step_rises_and_mostly_ends_past_the_crossing(n, zeta):
+    """The approach tried after a certified step (the crossing up to 3 / omega of the fastest
+    mode away, where the cubic prediction is a few per cent off; with more modes M3 rarely
+    certifies steps that long): the gap rises over every
+    step (dense samples of the textbook closed form); aimed past the prediction by twice its
+    estimated error, the step ends past the crossing in most trials, by at most
+    2 APPROACH_MAX_MISS of its length (plus the prediction's own error)."""
+    from vibroimpact.kernels.events import APPROACH_MAX_MISS, approach_step
+
+    rng = np.random.default_rng(70 + n)
+    modes, flight, phi = _many_modes(n, zeta)
+    aimed = crossed = 0
+    for trial in range(600):
+        t0 = rng.uniform(0.0, 3.0)
+        rate = 10.0 ** rng.uniform(0, 2)
+        gap = -rate * 10.0 ** rng.uniform(math.log10(0.25), math.log10(3.0)) / modes.omega.max()
+        eta, deta = _after_impulse(rng, modes.omega, phi, gap, rate)
+        s = approach_step(t0, gap, rate, eta, deta, phi, flight, 1.0, 1e-15 * (t0 + 1.0))
+        if s == 0.0:
+            continue
+        aimed += 1
+        u = np.linspace(0.0, s, 4001)
+        g = _gap_at(eta, deta, t0, u, modes, zeta, phi)
+        scale = 1e-13 * (1.0 + np.sum(np.abs(phi * eta)))
+        assert np.all(np.diff(g) >= -scale), trial
+        if g[-1] > 0.0:
+            crossed += 1
+            first = np.argmax(g > 0.0)
+            assert u[first] >= (1.0 - 2.5 * APPROACH_MAX_MISS) * s, (trial, u[first] / s)
+    assert aimed >= 60 and crossed >= 0.8 * aimed, (aimed, crossed)

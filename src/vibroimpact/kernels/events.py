@@ -38,10 +38,10 @@ an accumulating bounce sequence costs one step a bounce instead of ~20 Taylor st
 
 Nor does the last approach to a crossing.  Where g' > 0 over a step (g'(t + u) >=
 g' + g'' u - M3 u^2 / 2 > 0) g rises monotonically: the step holds at most one root, and none
-if it ends below the stop.  ``approach_step`` aims just past the crossing the cubic Taylor
-polynomial predicts; then the root search starts a hair from the root
-(``safe_root_estimate``), instead of two or three more certified steps closing in on it
-first.
+if it ends below the stop.  ``approach_step`` aims past the crossing the cubic Taylor
+polynomial predicts, by twice that prediction's estimated error (its next Taylor term); then
+the root search starts close to the root (``safe_root_estimate3`` from the step's end),
+instead of two or three more certified steps closing in on it first.
 """
 
 import math
@@ -61,7 +61,10 @@ CUBIC_NEWTON_STEPS = 6
 CUBIC_GAIN = 0.5   # try the cubic bound where its curvature is below this fraction of M2
 APPROACH_OVERSHOOT = 1e-4
 """An approach step aims this fraction past the crossing the cubic Taylor polynomial
-predicts (``approach_step``)."""
+predicts, plus twice that prediction's estimated error (``approach_step``)."""
+APPROACH_MAX_MISS = 0.1
+"""The largest estimated error of the cubic prediction, relative to the step, that an
+approach step aims past (further out the certificate would fail anyway)."""
 
 
 @inline_kernel
@@ -213,7 +216,7 @@ def certified_step(t, g, dg, eta, deta, phi_i, flight, allowance, horizon, graze
             # moving away from the stop, and ever faster (after a release at zero force):
             # with g''' < 0 too, g + g' u + g'' u^2/2 + u^3 (g''' + M4 u / 4) / 6 <= g for
             # u <= -4 g''' / M4, where Taylor steps would creep away
-            g3 = _gap_curvature_and_jerk(t, eta, deta, flight, phi_i)[1] \
+            g3 = gap_derivatives(t, eta, deta, flight, phi_i)[1] \
                 + 8.0 * UNIT_ROUNDOFF * m3
             if g3 < 0.0:
                 s = max(s, min(horizon, -4.0 * g3 / m4))
@@ -260,32 +263,49 @@ def bounce_step(t, g, dg, eta, deta, phi_i, flight, limit):
 
 @inline_kernel
 def approach_step(t, g, dg, eta, deta, phi_i, flight, horizon, xtol):
-    """A step over which g provably rises, ending just past the crossing that the cubic
-    Taylor polynomial of g predicts, or 0 (needs g < 0 < g').
+    """A step over which g provably rises, ending past the crossing that the cubic Taylor
+    polynomial of g predicts, or 0 (needs g < 0 < g').
 
     Certified steps close in on a crossing geometrically, stopping short of it each time.
     This one may end past it: with g'(t + u) >= g' + g'' u - M3 u^2 / 2 > 0 over the step
     (that bound is concave in u, so its value at the step's end decides), g has at most one
-    root in it and none if the step ends below the stop.  Not for a grazing approach, whose
-    crossing float64 resolves only to noise / g' (above ``xtol``): the certified walk and the
-    root search find it as well as it can be found.
+    root in it and none if the step ends below the stop.  It aims past the prediction by twice
+    the prediction's estimated error, |g''''| s^3 / (24 g'(s)) of the step s (at most
+    APPROACH_MAX_MISS), where that is certified, else 1e-4 past.  Not for a grazing
+    approach, whose crossing float64 resolves only to noise / g' (above ``xtol``): the
+    certified walk and the root search find it as well as it can be found.
     """
     if gap_noise(phi_i, eta) >= dg * xtol:
         return 0.0
-    ddg, d3g = _gap_curvature_and_jerk(t, eta, deta, flight, phi_i)
+    ddg, d3g, d4g = gap_derivatives(t, eta, deta, flight, phi_i)
     disc = dg * dg - 2.0 * ddg * g
     if not disc > 0.0:
         return 0.0        # the parabola turns back short of the stop: a grazing approach
     s = (-2.0 * g) / (dg + math.sqrt(disc))
     # one Newton step on the cubic Taylor polynomial: the crossing to O(s^4)
     slope = dg + s * (ddg + 0.5 * d3g * s)
+    miss = 0.0
     if slope > 0.0:
         s -= (s * s * s * d3g / 6.0) / slope
-    s = min((1.0 + APPROACH_OVERSHOOT) * s, horizon)
+        # that prediction misses by about the next Taylor term over the rate: aiming twice
+        # that far past, the step mostly ends past the crossing and the root search starts
+        # from its end, instead of one more approach step
+        miss = min(abs(d4g) * s * s * s / (24.0 * slope), APPROACH_MAX_MISS)
     if not s > 0.0:
         return 0.0
+    s_near = min((1.0 + APPROACH_OVERSHOOT) * s, horizon)
+    s_far = min((1.0 + APPROACH_OVERSHOOT + 2.0 * miss) * s, horizon)
+    if s_far > s_near and _rises_over(s_far, dg, ddg, eta, deta, phi_i, flight):
+        return s_far
+    return s_near if _rises_over(s_near, dg, ddg, eta, deta, phi_i, flight) else 0.0
+
+
+@inline_kernel
+def _rises_over(s, dg, ddg, eta, deta, phi_i, flight):
+    """Whether g' > 0 over [t, t + s] is proved: g' + g'' u - M3 u^2 / 2 is concave in u,
+    so its value at s decides."""
     m3 = gap_jerk_bound(eta, deta, phi_i, flight, s)
-    return s if dg + s * (ddg - 0.5 * m3 * s) > 0.0 else 0.0
+    return dg + s * (ddg - 0.5 * m3 * s) > 0.0
 
 
 @inline_kernel
@@ -298,20 +318,37 @@ def safe_root_estimate(t, g, dg, ddg):
 
 
 @inline_kernel
-def _gap_curvature_and_jerk(t, eta, deta, flight, phi_i):
-    """The gap's second and third derivatives at time t from the equation of motion
-    (eta^(3) = b Omega cos(Omega t) - 2 a eta'' - omega^2 eta')."""
-    sin_t = math.sin(flight.forcing_omega * t) if flight.forced else 0.0
-    cos_t = math.cos(flight.forcing_omega * t) if flight.forced else 0.0
+def safe_root_estimate3(t, g, dg, ddg, d3g):
+    """``safe_root_estimate`` improved by one Newton step on the cubic Taylor polynomial at
+    t (the root to fourth order): for an approach step that ended some way past the root."""
+    d = g / dg
+    u = -d - (0.5 * ddg / dg) * d * d
+    slope = dg + u * (ddg + 0.5 * d3g * u)
+    if slope > 0.0:
+        u -= (g + u * (dg + u * (0.5 * ddg + u * d3g / 6.0))) / slope
+    return np.nextafter(t + u, -math.inf)
+
+
+@inline_kernel
+def gap_derivatives(t, eta, deta, flight, phi_i):
+    """The gap's second, third and fourth derivatives at time t from the equation of motion
+    (eta^(3) = b Omega cos(Omega t) - 2 a eta'' - omega^2 eta',
+    eta^(4) = -b Omega^2 sin(Omega t) - 2 a eta^(3) - omega^2 eta'')."""
+    w_f = flight.forcing_omega
+    sin_t = math.sin(w_f * t) if flight.forced else 0.0
+    cos_t = math.cos(w_f * t) if flight.forced else 0.0
     g2 = 0.0
     g3 = 0.0
+    g4 = 0.0
     for j in range(phi_i.shape[0]):
         w2 = flight.omega[j] * flight.omega[j]
-        acc = flight.b[j] * sin_t - 2.0 * flight.decay[j] * deta[j] - w2 * eta[j]
+        a2 = 2.0 * flight.decay[j]
+        acc = flight.b[j] * sin_t - a2 * deta[j] - w2 * eta[j]
+        jerk = flight.b[j] * w_f * cos_t - a2 * acc - w2 * deta[j]
         g2 += phi_i[j] * acc
-        g3 += phi_i[j] * (flight.b[j] * flight.forcing_omega * cos_t
-                          - 2.0 * flight.decay[j] * acc - w2 * deta[j])
-    return g2, g3
+        g3 += phi_i[j] * jerk
+        g4 -= phi_i[j] * (flight.b[j] * w_f * w_f * sin_t + a2 * jerk + w2 * acc)
+    return g2, g3, g4
 
 
 @inline_kernel

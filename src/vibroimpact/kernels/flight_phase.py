@@ -10,8 +10,8 @@ from . import status as st
 from ._jit import inline_kernel, kernel
 from .decisions import dot
 from .events import (BOUNCE_OVERSHOOT, approach_step, bounce_step, certified_step,
-                     gap_curvature, gap_noise, refine_gap_maximum, refine_gap_root,
-                     safe_root_estimate)
+                     gap_curvature, gap_derivatives, gap_noise, refine_gap_maximum,
+                     refine_gap_root, safe_root_estimate, safe_root_estimate3)
 from .exact_state import DECISION, EVENT, FLIGHT, Point
 from .flight import flight_state
 
@@ -108,9 +108,11 @@ def flight_step(flight, stop, law, tol, t_end, buf, counters, base, point):
     if bounce:
         t_lo, g_lo, guess, bounce = _bounce_bracket(t_a, t_b, base, flight, stop, buf)
     elif aimed and dg_b > 0.0:
-        # a hair past the root: its second-order Taylor estimate from the step's end, on the
-        # safe side by one float (the search is then often done at its first point)
-        guess = safe_root_estimate(t_b, g_b, dg_b, gap_curvature(t_b, eb, db, flight, stop.phi))
+        # past the root by up to the aimed overshoot: its fourth-order Taylor estimate from
+        # the step's end, on the safe side by one float (the search is then often done at its
+        # second point)
+        ddg_b, d3g_b, _ = gap_derivatives(t_b, eb, db, flight, stop.phi)
+        guess = safe_root_estimate3(t_b, g_b, dg_b, ddg_b, d3g_b)
     if point.leaving and not law.penalty and not bounce:
         # back into the stop within one certified step of leaving it
         return point, t_a, DECISION, st.OK
