@@ -1,6 +1,7 @@
 """The kernel to beat (issue 12, item 4): a naive exact kernel against ``engine.run``.
 
-    PYTHONPATH=src python benchmarks/naive_kernel.py [--periods 519] [--repeats 21]
+    PYTHONPATH=src python benchmarks/naive_kernel.py [--t-end 200] [--repeats 21]
+        [--tree OLD/src ... --rounds 5]
 
 Case: examples/bench_forced.toml (F = 72 at x_f = 0.5, Omega = 1.63 pi^2, R = 0.8, 4 modes of
 which the odd two move, undamped, from rest), 200 time units.  The naive kernel is what a
@@ -11,7 +12,10 @@ sign test of the gap at the scan points, Newton (bisection-safeguarded) on the b
 impulse map.  On this clean periodic case it misses no impact (the table says whether the
 impact sequences agree).  Both are compiled first; each timing is the median of ``--repeats``
 interleaved runs, the energy audit of the engine off (the naive kernel has none), and the
-per-impact cost is wall time over impacts.  Results go to benchmarks/results/naive_kernel.json.
+per-impact cost is wall time over impacts.  With ``--tree`` each of ``--rounds`` rounds runs
+the measurement once per tree (this one first), each in its own process, in turn; the table
+gives each tree's medians over the rounds (the host's slow phases hit all trees alike).
+Results go to benchmarks/results/naive_kernel.json.
 """
 
 from __future__ import annotations
@@ -22,6 +26,8 @@ import math
 import os
 import platform
 import statistics
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -102,12 +108,9 @@ def naive_run(omega, modal_force, phi, big_omega, restitution, t_end, out):
     return count
 
 
-def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--t-end", type=float, default=200.0)
-    parser.add_argument("--repeats", type=int, default=21)
-    parser.add_argument("--out", type=Path, default=ROOT / "benchmarks/results/naive_kernel.json")
-    args = parser.parse_args(argv)
+def measure(t_end: float, repeats: int) -> dict:
+    """Both kernels on the case, interleaved: {name: {ms, impacts, us_per_impact}} and the
+    largest impact-time difference."""
     scene = vi.load_scene(str(SCENE))
     model = prepare(scene)
     moving = model.active
@@ -118,35 +121,89 @@ def main(argv=None):
     out = np.empty(100_000)
     cases = {
         "naive kernel (scan + Newton)":
-            lambda: naive_run(omega, force, phi, big_omega, scene.obstacle.restitution, args.t_end, out),
+            lambda: naive_run(omega, force, phi, big_omega, scene.obstacle.restitution, t_end, out),
         "engine.run (exact, audit off)":
-            lambda: run(model, scene, args.t_end, energy_audit=False).impacts_total,
+            lambda: run(model, scene, t_end, energy_audit=False).impacts_total,
     }
     counts = {name: fn() for name, fn in cases.items()}         # compile, count
     naive_times = out[:counts["naive kernel (scan + Newton)"]].copy()
-    engine_times = run(model, scene, args.t_end, energy_audit=False).impacts[:, 0]
+    engine_times = run(model, scene, t_end, energy_audit=False).impacts[:, 0]
     samples = {name: [] for name in cases}
-    for _ in range(args.repeats):
+    for _ in range(repeats):
         for name, fn in cases.items():
             t0 = time.perf_counter()
             fn()
             samples[name].append(time.perf_counter() - t0)
     same = naive_times.shape == engine_times.shape
-    worst = float(np.max(np.abs(naive_times - engine_times))) if same else math.inf
-    print(f"case: {SCENE.name}, {moving.size} moving of {model.n_modes} modes, t_end = {args.t_end:g} "
-          f"({args.t_end * big_omega / (2 * math.pi):.0f} forcing periods); median of {args.repeats}")
-    print(f"{'kernel':32} {'ms':>8} {'impacts':>8} {'us/impact':>10}")
     table = {}
     for name, s in samples.items():
         med = statistics.median(s)
         table[name] = {"ms": med * 1e3, "impacts": int(counts[name]),
                        "us_per_impact": med / counts[name] * 1e6}
-        print(f"{name:32} {med * 1e3:8.3f} {counts[name]:8d} {med / counts[name] * 1e6:10.3f}")
-    print(f"impact sequences {'agree' if same else 'differ in length'}; largest |dt| {worst:.2e}")
+    return {"table": table, "moving": int(moving.size), "modes": int(model.n_modes),
+            "periods": t_end * big_omega / (2 * math.pi),
+            "largest_impact_time_difference":
+                float(np.max(np.abs(naive_times - engine_times))) if same else math.inf}
+
+
+def _in_process(src: Path, t_end: float, repeats: int) -> dict:
+    """``measure`` in a fresh process that imports the package from ``src``."""
+    env = {**os.environ, "PYTHONPATH": str(src)}
+    out = subprocess.run([sys.executable, __file__, "--t-end", str(t_end), "--repeats",
+                          str(repeats), "--json"], env=env, capture_output=True, text=True,
+                         check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def _print(label: str, result: dict) -> None:
+    print(f"{label}")
+    print(f"  {'kernel':32} {'ms':>8} {'impacts':>8} {'us/impact':>10}")
+    for name, row in result["table"].items():
+        print(f"  {name:32} {row['ms']:8.3f} {row['impacts']:8d} {row['us_per_impact']:10.3f}")
+    print(f"  largest |dt| between the kernels' impact times: "
+          f"{result['largest_impact_time_difference']:.2e}")
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--t-end", type=float, default=200.0)
+    parser.add_argument("--repeats", type=int, default=21)
+    parser.add_argument("--tree", action="append", default=[], type=Path,
+                        help="another source folder to measure in the same run (repeatable)")
+    parser.add_argument("--rounds", type=int, default=5)
+    parser.add_argument("--json", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--out", type=Path, default=ROOT / "benchmarks/results/naive_kernel.json")
+    args = parser.parse_args(argv)
+    if args.json:
+        print(json.dumps(measure(args.t_end, args.repeats)))
+        return
+    if not args.tree:
+        results = {"this tree": measure(args.t_end, args.repeats)}
+    else:
+        trees = [ROOT / "src"] + args.tree
+        rounds = {str(tree): [] for tree in trees}
+        for _ in range(args.rounds):
+            for tree in trees:
+                rounds[str(tree)].append(_in_process(tree, args.t_end, args.repeats))
+        results = {}
+        for tree, runs in rounds.items():
+            first = runs[0]
+            table = {name: {key: statistics.median(r["table"][name][key] for r in runs)
+                            for key in row} for name, row in first["table"].items()}
+            results[tree] = {**first, "table": table,
+                             "rounds": [{name: row["us_per_impact"]
+                                         for name, row in r["table"].items()} for r in runs]}
+    first = next(iter(results.values()))
+    print(f"case: {SCENE.name}, {first['moving']} moving of {first['modes']} modes, t_end = "
+          f"{args.t_end:g} ({first['periods']:.0f} forcing periods); median of {args.repeats}"
+          + (f", then over {args.rounds} rounds" if args.tree else ""))
+    for label, result in results.items():
+        _print(label, result)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps({"machine": platform.platform(), "cpus": os.cpu_count(),
-                                    "t_end": args.t_end, "repeats": args.repeats, "table": table,
-                                    "largest_impact_time_difference": worst}, indent=2))
+                                    "t_end": args.t_end, "repeats": args.repeats,
+                                    "rounds": args.rounds if args.tree else 1,
+                                    "results": results}, indent=2))
 
 
 if __name__ == "__main__":
