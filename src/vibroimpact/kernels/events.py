@@ -397,16 +397,33 @@ def bracket_step(x, f, df, safe, unsafe, noise, xtol, hops):
     hi = max(safe, unsafe)
     xn = 0.5 * (lo + hi)
     if df != 0.0:
-        xn = x - f / df
-        if f > 0.0 and f <= max(noise, xtol * abs(df)):
-            past = xn + math.copysign(unit / abs(df) * 2.0 ** hops, safe - unsafe)
-            xn = past if past != xn else np.nextafter(xn, safe)
-            hops += 1
+        if f > 0.0:
+            xn = x - f / df
+            if f <= max(noise, xtol * abs(df)):
+                past = xn + math.copysign(unit / abs(df) * 2.0 ** hops, safe - unsafe)
+                xn = past if past != xn else np.nextafter(xn, safe)
+                hops += 1
+        else:
+            xn = _rounded_towards(x, -f / df, safe - unsafe)
         if not lo < xn < hi:
             xn = 0.5 * (lo + hi)
     if gap <= width or not lo < xn < hi:
         xn = safe
     return safe, unsafe, xn, False, hops
+
+
+@inline_kernel
+def _rounded_towards(x, d, direction):
+    """x + d rounded to the float on the side of ``direction`` (x + d exactly otherwise):
+    Newton's iterate from the safe side of a root rounded back to that side, so that once
+    Newton is accurate to the spacing of the floats the next point ends the search instead
+    of landing past the root half the time (TwoSum gives the rounding error exactly)."""
+    s = x + d
+    bv = s - x
+    err = (x - (s - bv)) + (d - bv)
+    if err * direction > 0.0:
+        return np.nextafter(s, direction * math.inf)
+    return s
 
 
 @kernel
