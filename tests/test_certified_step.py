@@ -223,10 +223,11 @@ def test_departure_step_stays_off_the_stop(n, zeta):
 def test_approach_step_rises_and_ends_just_past_the_crossing(n, zeta):
     """Closing in on the stop (g < 0 < g'): an approach step holds a rising gap (dense samples
     of the textbook closed form: no fall, so at most one crossing), and where the gap crosses
-    inside it (from within a quarter of the fastest mode's 1 / omega, as flight_step aims
-    first), the step ends past it by at most 1 % of its length (1e-4 past the predicted
-    crossing is aimed for; the cubic prediction's error adds to it as the step grows)."""
-    from vibroimpact.kernels.events import approach_step
+    inside it (from within AIM_FIRST times the fastest mode's 1 / omega, as flight_step aims
+    first), the step ends past it by at most 2.5 APPROACH_MAX_MISS of its length (1e-4 plus
+    twice the cubic prediction's estimated error past the predicted crossing is aimed for)."""
+    from vibroimpact.kernels.events import APPROACH_MAX_MISS, approach_step
+    from vibroimpact.kernels.flight_phase import AIM_FIRST
 
     rng = np.random.default_rng(40 + n)
     modes, flight, phi = _many_modes(n, zeta)
@@ -234,9 +235,9 @@ def test_approach_step_rises_and_ends_just_past_the_crossing(n, zeta):
     for trial in range(300):
         t0 = rng.uniform(0.0, 3.0)
         rate = 10.0 ** rng.uniform(-1, 2)
-        # the crossing up to a quarter of the fastest mode's 1 / omega away, as flight_step
-        # aims first
-        gap = -rate * 10.0 ** rng.uniform(-6, math.log10(0.25)) / modes.omega.max()
+        # the crossing up to AIM_FIRST times the fastest mode's 1 / omega away, as
+        # flight_step aims first
+        gap = -rate * 10.0 ** rng.uniform(-6, math.log10(AIM_FIRST)) / modes.omega.max()
         eta, deta = _after_impulse(rng, modes.omega, phi, gap, rate)
         s = approach_step(t0, gap, rate, eta, deta, phi, flight, 1.0, 1e-15 * (t0 + 1.0))
         if s == 0.0:
@@ -249,8 +250,8 @@ def test_approach_step_rises_and_ends_just_past_the_crossing(n, zeta):
         if g[-1] > 0.0:
             crossed += 1
             first = np.argmax(g > 0.0)
-            assert u[first] >= 0.99 * s, (trial, u[first] / s)
-    assert aimed >= 100 and crossed >= aimed // 2, (aimed, crossed)
+            assert u[first] >= (1.0 - 2.5 * APPROACH_MAX_MISS) * s, (trial, u[first] / s)
+    assert aimed >= 60 and crossed >= 0.8 * aimed, (aimed, crossed)
 
 
 @pytest.mark.parametrize("n, zeta", [(4, 0.0), (4, 0.02)])

@@ -15,9 +15,10 @@ from .events import (BOUNCE_OVERSHOOT, approach_step, bounce_step, certified_ste
 from .exact_state import DECISION, EVENT, FLIGHT, Point
 from .flight import flight_state
 
-AIM_FIRST = 0.25
-"""An approach is aimed before any certified step is tried where the crossing is this
-fraction of the fastest mode's 1 / omega away (at g's rate there)."""
+AIM_FIRST = 2.0
+"""An approach is aimed before any certified step is tried where the crossing is up to this
+many times the fastest mode's 1 / omega away (at g's rate there).  Further out the approach
+step's certificate mostly fails, and the certified step is the better first try."""
 
 
 @inline_kernel
@@ -58,8 +59,8 @@ def flight_step(flight, stop, law, tol, t_end, buf, counters, base, point):
         aim_first = (not point.leaving and dg_a > 0.0
                      and -g_a < AIM_FIRST * dg_a * flight.time_scale)
         if aim_first:
-            # the crossing a small fraction of the fastest period away: aim first, where the
-            # Taylor prediction is good enough that no certified step would go further
+            # the crossing within a third of the fastest period: aim first, where the Taylor
+            # prediction is good enough that no certified step would go further
             s_aim = _approach(t_a, g_a, dg_a, horizon, flight, stop, tol, buf)
         if s_aim > 0.0:
             h = s_aim
