@@ -311,7 +311,9 @@ def flight_audit(length, phase, eta, deta, table, omega_f, forced_beam):
     exponentials take e^{mu H} and e^{i Omega H} multiplied together."""
     w = 1j * omega_f
     e_w = complex(math.cos(omega_f * length), math.sin(omega_f * length))
-    g_2w = h_phi1(2.0 * w, e_w * e_w, length)
+    # 1 / (2 i Omega) = -i / (2 Omega): no complex division
+    g_2w = h_phi1_inv(2.0 * w, e_w * e_w, complex(0.0, -0.5 / omega_f) if omega_f > 0.0
+                      else 0.0j, 2.0 * omega_f, length)
     inner = 0.0 + 0.0j         # sum_j b_j (...): work = Re(-i phase inner) / 2
     work_short = 0.0           # from the modes taken by their Taylor series
     damped = 0.0
@@ -350,7 +352,9 @@ def flight_audit(length, phase, eta, deta, table, omega_f, forced_beam):
             work_short += pw
             damped += pd
             continue
-        e_mu = math.exp(-a * length) * complex(math.cos(wd * length), math.sin(wd * length))
+        e_mu = complex(math.cos(wd * length), math.sin(wd * length))
+        if a > 0.0:
+            e_mu *= math.exp(-a * length)
         # 1/(mu + iW) = conj(inv2), 1/(conj mu + iW) = conj(inv1): no division here
         g_mw = h_phi1_inv(mu + w, e_mu * e_w, inv2.conjugate(), dist2, length)
         g_bw = h_phi1_inv(mub + w, e_mu.conjugate() * e_w, inv1.conjugate(), dist1, length)
