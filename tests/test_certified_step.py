@@ -219,25 +219,22 @@ def test_departure_step_stays_off_the_stop(n, zeta):
     assert tried >= 20 and longer >= tried // 4, (tried, longer)
 
 
-@pytest.mark.parametrize("n, zeta", [(4, 0.0), (16, 0.02)])
-def test_approach_step_rises_and_ends_just_past_the_crossing(n, zeta):
-    """Closing in on the stop (g < 0 < g'): an approach step holds a rising gap (dense samples
-    of the textbook closed form: no fall, so at most one crossing), and where the gap crosses
-    inside it (from within AIM_FIRST times the fastest mode's 1 / omega, as flight_step aims
-    first), the step ends past it by at most 2.5 APPROACH_MAX_MISS of its length (1e-4 plus
-    twice the cubic prediction's estimated error past the predicted crossing is aimed for)."""
+def _approach_trials(n, zeta, seed, trials, log_rates, log_distances):
+    """Approach steps from random states closing in on the stop: g' = 10^U(log_rates), the
+    crossing 10^U(log_distances) of the fastest mode's 1 / omega away (at that rate).  Over
+    every step the gap rises (dense samples of the textbook closed form: no fall, so at most
+    one crossing), and where it crosses, the step ends at most 2.5 APPROACH_MAX_MISS of its
+    length past the crossing (1e-4 plus twice the cubic prediction's estimated error past the
+    predicted crossing is aimed for).  Returns (steps aimed, steps that crossed)."""
     from vibroimpact.kernels.events import APPROACH_MAX_MISS, approach_step
-    from vibroimpact.kernels.flight_phase import AIM_FIRST
 
-    rng = np.random.default_rng(40 + n)
+    rng = np.random.default_rng(seed)
     modes, flight, phi = _many_modes(n, zeta)
     aimed = crossed = 0
-    for trial in range(300):
+    for trial in range(trials):
         t0 = rng.uniform(0.0, 3.0)
-        rate = 10.0 ** rng.uniform(-1, 2)
-        # the crossing up to AIM_FIRST times the fastest mode's 1 / omega away, as
-        # flight_step aims first
-        gap = -rate * 10.0 ** rng.uniform(-6, math.log10(AIM_FIRST)) / modes.omega.max()
+        rate = 10.0 ** rng.uniform(*log_rates)
+        gap = -rate * 10.0 ** rng.uniform(*log_distances) / modes.omega.max()
         eta, deta = _after_impulse(rng, modes.omega, phi, gap, rate)
         s = approach_step(t0, gap, rate, eta, deta, phi, flight, 1.0, 1e-15 * (t0 + 1.0))
         if s == 0.0:
@@ -251,37 +248,26 @@ def test_approach_step_rises_and_ends_just_past_the_crossing(n, zeta):
             crossed += 1
             first = np.argmax(g > 0.0)
             assert u[first] >= (1.0 - 2.5 * APPROACH_MAX_MISS) * s, (trial, u[first] / s)
+    return aimed, crossed
+
+
+@pytest.mark.parametrize("n, zeta", [(4, 0.0), (16, 0.02)])
+def test_approach_step_rises_and_ends_just_past_the_crossing(n, zeta):
+    """Closing in on the stop from within AIM_FIRST times the fastest mode's 1 / omega, where
+    flight_step aims first (``_approach_trials``): most aimed steps end past the crossing."""
+    from vibroimpact.kernels.flight_phase import AIM_FIRST
+
+    aimed, crossed = _approach_trials(n, zeta, 40 + n, 300, (-1, 2), (-6, math.log10(AIM_FIRST)))
     assert aimed >= 60 and crossed >= 0.8 * aimed, (aimed, crossed)
 
 
 @pytest.mark.parametrize("n, zeta", [(4, 0.0), (4, 0.02)])
 def test_a_farther_approach_step_rises_and_mostly_ends_past_the_crossing(n, zeta):
-    """The approach tried after a certified step (the crossing up to 3 / omega of the fastest
-    mode away, where the cubic prediction is a few per cent off; with more modes M3 rarely
-    certifies steps that long): the gap rises over every
-    step (dense samples of the textbook closed form); aimed past the prediction by twice its
-    estimated error, the step ends past the crossing in most trials, by at most
-    2 APPROACH_MAX_MISS of its length (plus the prediction's own error)."""
-    from vibroimpact.kernels.events import APPROACH_MAX_MISS, approach_step
-
-    rng = np.random.default_rng(70 + n)
-    modes, flight, phi = _many_modes(n, zeta)
-    aimed = crossed = 0
-    for trial in range(600):
-        t0 = rng.uniform(0.0, 3.0)
-        rate = 10.0 ** rng.uniform(0, 2)
-        gap = -rate * 10.0 ** rng.uniform(math.log10(0.25), math.log10(3.0)) / modes.omega.max()
-        eta, deta = _after_impulse(rng, modes.omega, phi, gap, rate)
-        s = approach_step(t0, gap, rate, eta, deta, phi, flight, 1.0, 1e-15 * (t0 + 1.0))
-        if s == 0.0:
-            continue
-        aimed += 1
-        u = np.linspace(0.0, s, 4001)
-        g = _gap_at(eta, deta, t0, u, modes, zeta, phi)
-        scale = 1e-13 * (1.0 + np.sum(np.abs(phi * eta)))
-        assert np.all(np.diff(g) >= -scale), trial
-        if g[-1] > 0.0:
-            crossed += 1
-            first = np.argmax(g > 0.0)
-            assert u[first] >= (1.0 - 2.5 * APPROACH_MAX_MISS) * s, (trial, u[first] / s)
+    """The approach tried after a certified step, the crossing 0.25 to 3 of the fastest mode's
+    1 / omega away, where the cubic prediction is a few per cent off (with more modes M3
+    rarely certifies steps that long): aimed past the prediction by twice its estimated
+    error, at least 80 % of the aimed steps end past the crossing (70 % when they aimed 1e-4
+    past it)."""
+    aimed, crossed = _approach_trials(n, zeta, 70 + n, 600, (0, 2),
+                                      (math.log10(0.25), math.log10(3.0)))
     assert aimed >= 60 and crossed >= 0.8 * aimed, (aimed, crossed)
