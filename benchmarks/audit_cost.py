@@ -4,8 +4,10 @@ Case: F = 72 at x_f = 0.5, Omega = 1.63 pi^2, R = 0.8, 4 modes, from rest, t_end
 Prints the median of interleaved repeats of ``simulate`` with the audit on and off, and of
 the closed-form and the Gauss-Legendre audits through ``engine.closed_form.run_closed_form``
 (the kernel alone); then the same kernel comparison on other regimes (damped, chatter and
-sticking, penalty contact, 9 modes), each with its energy_residual under both audits; writes
-benchmarks/results/audit_cost.json.
+sticking, penalty contact, 9 modes), each with its energy_residual under both audits; and
+the audit's cost split into a fixed part per call and a part per impact (the kernel, audit
+on and off interleaved, at three run lengths of the first case, a least-squares line through
+the three differences); writes benchmarks/results/audit_cost.json.
 
     PYTHONPATH=src python benchmarks/audit_cost.py [--repeats 15]
 """
@@ -95,6 +97,32 @@ def regime_table(repeats):
     return rows
 
 
+def per_impact(repeats, lengths=(2.0, 50.0, 200.0)):
+    """The audit's extra kernel time, audit on minus off, against the impacts of the run:
+    (fixed seconds per call, seconds per impact) of a line through the run lengths."""
+    sc = case(True)
+    model = prepare(sc)
+    impacts, extra = [], []
+    for t_end in lengths:
+        runs = {audit: (lambda audit=audit: run_closed_form(model, sc, t_end,
+                                                             energy_audit=audit))
+                for audit in (True, False)}
+        for fn in runs.values():
+            fn()
+        times = {audit: [] for audit in runs}
+        for _ in range(repeats):
+            for audit, fn in runs.items():
+                times[audit].append(timed(fn)[0])
+        impacts.append(int(runs[True]().impacts_total))
+        extra.append(float(np.median(times[True]) - np.median(times[False])))
+    per, fixed = np.polyfit(impacts, extra, 1)
+    print("\naudit's extra kernel time: " + ", ".join(
+        f"{1e6 * e:.1f} us over {n} impacts" for n, e in zip(impacts, extra))
+        + f"; line: {1e6 * fixed:.1f} us a call + {1e9 * per:.0f} ns an impact")
+    return {"impacts": impacts, "extra_s": extra, "fixed_s": float(fixed),
+            "per_impact_s": float(per)}
+
+
 def timed(fn):
     t0 = time.perf_counter()
     out = fn()
@@ -140,12 +168,14 @@ def main():
     for name, r in ratios.items():
         print(f"{name:32s} {r:8.3f}x")
     other = regime_table(max(3, args.repeats // 2))
+    split = per_impact(max(11, args.repeats))
     out = Path(__file__).resolve().parent / "results" / "audit_cost.json"
     out.write_text(json.dumps({"case": {"t_end": T_END, "omega": OMEGA, "periods": periods,
                                         "impacts": int(ds.attrs["impacts_total"]),
                                         "energy_residual": float(ds.attrs["energy_residual"])},
                                "repeats": args.repeats, "median_s": median,
-                               "ratios": ratios, "regimes": other}, indent=2) + "\n")
+                               "ratios": ratios, "regimes": other,
+                               "per_impact": split}, indent=2) + "\n")
     print(f"written {out}")
 
 
