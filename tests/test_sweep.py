@@ -498,8 +498,9 @@ def test_a_local_cluster_starts_while_the_client_prepares():
 def test_a_local_cluster_that_fails_to_start_leaves_no_output(monkeypatch, small_spec,
                                                               tmp_path):
     """The output is created while the cluster starts; if the cluster then fails, the file
-    this run created is removed (nothing of the run is in it), and the error is raised."""
-    pytest.importorskip("distributed")
+    this run created is removed (nothing of the run is in it), and the error is raised.
+    distributed is in the test extra: a missing one fails here instead of skipping."""
+    import distributed  # noqa: F401
     from vibroimpact.sweep.backends import Backend
 
     @contextlib.contextmanager
