@@ -80,13 +80,7 @@ def regime_table(repeats):
         runs = {"closed": lambda: run_closed_form(model, sc, t_end),
                 "quadrature": lambda: run_closed_form(model, sc, t_end, audit_quadrature=True),
                 "off": lambda: run_closed_form(model, sc, t_end, energy_audit=False)}
-        for fn in runs.values():
-            fn()
-        times = {k: [] for k in runs}
-        for _ in range(repeats):
-            for k, fn in runs.items():
-                times[k].append(timed(fn)[0])
-        med = {k: float(np.median(v)) for k, v in times.items()}
+        med = interleaved_medians(runs, repeats)
         ds = vi.simulate(sc)
         res = {"closed": residual(ds, runs["closed"]()),
                "quadrature": residual(ds, runs["quadrature"]())}
@@ -107,20 +101,27 @@ def per_impact(repeats, lengths=(2.0, 50.0, 200.0)):
         runs = {audit: (lambda audit=audit: run_closed_form(model, sc, t_end,
                                                              energy_audit=audit))
                 for audit in (True, False)}
-        for fn in runs.values():
-            fn()
-        times = {audit: [] for audit in runs}
-        for _ in range(repeats):
-            for audit, fn in runs.items():
-                times[audit].append(timed(fn)[0])
+        med = interleaved_medians(runs, repeats)
         impacts.append(int(runs[True]().impacts_total))
-        extra.append(float(np.median(times[True]) - np.median(times[False])))
+        extra.append(med[True] - med[False])
     per, fixed = np.polyfit(impacts, extra, 1)
     print("\naudit's extra kernel time: " + ", ".join(
         f"{1e6 * e:.1f} us over {n} impacts" for n, e in zip(impacts, extra))
         + f"; line: {1e6 * fixed:.1f} us a call + {1e9 * per:.0f} ns an impact")
     return {"impacts": impacts, "extra_s": extra, "fixed_s": float(fixed),
             "per_impact_s": float(per)}
+
+
+def interleaved_medians(runs, repeats):
+    """{name: median seconds} of ``repeats`` rounds, each running every one of ``runs`` in
+    turn (after one untimed run each: compilation and caches)."""
+    for fn in runs.values():
+        fn()
+    times = {name: [] for name in runs}
+    for _ in range(repeats):
+        for name, fn in runs.items():
+            times[name].append(timed(fn)[0])
+    return {name: float(np.median(t)) for name, t in times.items()}
 
 
 def timed(fn):
@@ -143,15 +144,9 @@ def main():
                                                                 audit_quadrature=True),
         "kernel, audit off": lambda: run_closed_form(model, on, T_END, energy_audit=False),
     }
-    for fn in runs.values():        # compile and warm
-        fn()
-    times = {name: [] for name in runs}
-    for _ in range(args.repeats):   # interleaved
-        for name, fn in runs.items():
-            times[name].append(timed(fn)[0])
+    median = interleaved_medians(runs, args.repeats)
     ds = vi.simulate(on)
     periods = T_END * OMEGA / (2 * math.pi)
-    median = {name: float(np.median(t)) for name, t in times.items()}
     print(f"case: {periods:.0f} forcing periods, {int(ds.attrs['impacts_total'])} impacts, "
           f"energy_residual {ds.attrs['energy_residual']:.2e}; median of {args.repeats} "
           "interleaved repeats")
