@@ -591,6 +591,47 @@ def naive_free_root(eta0, deta0, omega, phi_i, lo, hi, digits=50):
         return a, float(gap(a)[1])
 
 
+def naive_forced_root(eta0, deta0, omega, phi_i, b, Omega, t0, lo, hi, digits=50):
+    """Root u in [lo, hi] of g(t0 + u) for undamped modes forced by b sin(Omega t) (no mode
+    at Omega), from (eta0, deta0) at t0: each mode the textbook particular solution
+    P = b sin(Omega t) / (omega^2 - Omega^2) plus the free oscillation of the rest, the float64
+    inputs taken exactly, by bisection in Decimal to ``digits`` digits (g(lo) < 0 < g(hi)).
+    Returns (root, g' there)."""
+    from decimal import Decimal, localcontext
+
+    with localcontext() as ctx:
+        ctx.prec = digits + 10
+        w_f = Decimal(float(Omega))
+        start = Decimal(float(t0))
+        s0, c0 = _decimal_sin_cos(w_f * start)
+        modes_ = []
+        for ej, dj, wj, pj, bj in zip(eta0, deta0, omega, phi_i, b):
+            wj = Decimal(float(wj))
+            amp = Decimal(float(bj)) / (wj * wj - w_f * w_f)
+            modes_.append((Decimal(float(ej)) - amp * s0, Decimal(float(dj)) - amp * w_f * c0,
+                           wj, Decimal(float(pj)), amp))
+
+        def gap(u):
+            s_f, c_f = _decimal_sin_cos(w_f * (start + u))
+            total, rate = Decimal(-1), Decimal(0)
+            for e, d, wj, pj, amp in modes_:
+                s, c = _decimal_sin_cos(wj * u)
+                total += pj * (e * c + d * s / wj + amp * s_f)
+                rate += pj * (d * c - e * wj * s + amp * w_f * c_f)
+            return total, rate
+
+        a, b_ = Decimal(float(lo)), Decimal(float(hi))
+        if not (gap(a)[0] < 0 < gap(b_)[0]):
+            raise ValueError("naive_forced_root: [lo, hi] does not bracket an upward crossing")
+        while b_ - a > Decimal(10) ** (-digits):
+            mid = (a + b_) / 2
+            if gap(mid)[0] < 0:
+                a = mid
+            else:
+                b_ = mid
+        return a, float(gap(a)[1])
+
+
 def assert_contacts_match(ds, contacts, t_end, time_tol, velocity_atol, depth_rtol,
                           at_least=1):
     """A simulated penalty run's contacts against ``naive_penalty``'s that closed before

@@ -4,9 +4,11 @@ densely over the step; the cubic bound's step against the crossing of its polyno
 by numpy; and the step it gains where the fast modes throttle the Taylor bound."""
 
 import math
+from decimal import Decimal
 
 import numpy as np
 import pytest
+from scipy.optimize import brentq
 
 from vibroimpact.kernels.events import certified_step, cubic_step, quadratic_step
 from vibroimpact.kernels.flight import Modes, flight_model
@@ -125,6 +127,27 @@ def test_cubic_bound_lengthens_the_steps_of_a_micro_impact():
     assert s >= 3.0 * taylor
 
 
+def _push_modes(n, zeta):
+    """The odd modes of n pushed at x = 0.5 harder than the beam's spring holds it."""
+    omega = frequencies(n)[::2]
+    phi = mode_shapes(0.5, n)[::2]
+    modes = Modes(omega=omega, decay=zeta * omega, omega_d=omega * math.sqrt(1 - zeta**2),
+                  b=phi * 2e4, forcing_omega=OMEGA_F, forced=True)
+    return modes, flight_model(modes), phi
+
+
+def _bounce_start(rng, omega, phi, log_rates=(-6, -1)):
+    """(t0, eta, deta) on the stop just after an impact, the push near its top: bounces of
+    every size (departure rates 10^U(log_rates), the other modes' velocities scaled down by
+    up to 1e4)."""
+    t0 = (0.5 * math.pi + rng.uniform(-0.3, 0.3)) / OMEGA_F
+    rate = -10.0 ** rng.uniform(*log_rates)
+    eta, deta = _after_impulse(rng, omega, phi, 0.0, rate)
+    deta *= 10.0 ** rng.uniform(-4, 0)
+    deta += phi * (rate - phi @ deta) / (phi @ phi)
+    return t0, eta, deta
+
+
 @pytest.mark.parametrize("n, zeta", [(4, 0.0), (4, 0.02), (8, 0.0)])
 def test_bounce_step_is_convex_with_one_return(n, zeta):
     """Just after an impact (on the stop, moving away, a strong push driving it back:
@@ -135,19 +158,11 @@ def test_bounce_step_is_convex_with_one_return(n, zeta):
     from vibroimpact.kernels.events import bounce_step, gap_curvature
 
     rng = np.random.default_rng(10 + n)
-    omega = frequencies(n)[::2]
-    phi = mode_shapes(0.5, n)[::2]
-    b = phi * 2e4                                      # a push stronger than the beam's spring
-    modes = Modes(omega=omega, decay=zeta * omega, omega_d=omega * math.sqrt(1 - zeta**2), b=b,
-                  forcing_omega=OMEGA_F, forced=True)
-    flight = flight_model(modes)
+    modes, flight, phi = _push_modes(n, zeta)
+    omega, b = modes.omega, modes.b
     proved = crossed = 0
     for trial in range(200):
-        t0 = (0.5 * math.pi + rng.uniform(-0.3, 0.3)) / OMEGA_F     # the push near its top
-        rate = -10.0 ** rng.uniform(-6, -1)
-        eta, deta = _after_impulse(rng, omega, phi, 0.0, rate)
-        deta *= 10.0 ** rng.uniform(-4, 0)             # bounces of every size
-        deta += phi * (rate - phi @ deta) / (phi @ phi)
+        t0, eta, deta = _bounce_start(rng, omega, phi)
         g0, dg0 = phi @ eta - 1.0, phi @ deta
         s, ddg = bounce_step(t0, g0, dg0, eta, deta, phi, flight, 1.0)
         assert ddg == pytest.approx(gap_curvature(t0, eta, deta, flight, phi))
@@ -166,6 +181,60 @@ def test_bounce_step_is_convex_with_one_return(n, zeta):
             first = np.argmax(g > scale)               # once inside the stop it stays in:
             assert np.all(g[first:] > -scale)           # one crossing, the return
     assert proved >= 20 and crossed >= 10, (proved, crossed)
+
+
+@pytest.mark.parametrize("n, zeta", [(4, 0.0), (4, 0.02), (8, 0.0)])
+def test_bounce_return_is_the_root_of_the_textbook_gap(n, zeta):
+    """The return of a certified bounce step located from its quartic prediction
+    (``flight_phase._bounce_return``), mostly in one or two evaluations: where it says found,
+    the time is the root of the textbook closed-form gap (in 50 digits undamped, brentq on
+    float64 damped) to the resolution of float64 g, its state on the safe side; where it says
+    the prediction was past the root, the gap there is inside the stop."""
+    from vibroimpact.kernels import flight_phase as fp
+    from vibroimpact.kernels.decisions import dot
+    from vibroimpact.kernels.events import bounce_step
+    from vibroimpact.kernels.flight import FlightBase, forcing_phase
+
+    rng = np.random.default_rng(30 + n)
+    modes, flight, phi = _push_modes(n, zeta)
+    found = few = past = tried = 0
+    eb, db = np.empty(phi.size), np.empty(phi.size)
+    for trial in range(200):
+        t0, eta, deta = _bounce_start(rng, modes.omega, phi, (-6, 1))
+        g0, dg0 = phi @ eta - 1.0, phi @ deta
+        s, ddg = bounce_step(t0, g0, dg0, eta, deta, phi, flight, 1.0)
+        if s == 0.0:
+            continue
+        base = FlightBase(t0, forcing_phase(OMEGA_F, t0), eta, deta)
+        t, outcome, evaluations = fp._bounce_return(t0, g0, dg0, s, eta, deta, base, flight,
+                                                    phi, 1e-15, eb, db)
+        scale = 1e-15 * (1.0 + np.sum(np.abs(phi * eta)))
+        # bounces float64 resolves (higher than 1000 rounding units) should be located here;
+        # shallower ones are left to the step's end, as every bounce was before
+        tried += dg0 * dg0 / (2.0 * ddg) > 1e3 * scale
+        if outcome == fp.RETURN_PAST:
+            past += 1
+            assert _gap_at(eta, deta, t0, np.array([t - t0]), modes, zeta, phi)[0] > -scale
+            continue
+        if outcome != fp.RETURN_FOUND:
+            continue
+        found += 1
+        few += evaluations <= 2
+        assert dot(phi, eb) - 1.0 <= 0.0            # never inside the stop (the kernels' g)
+        u = np.linspace(0.0, s, 4001)
+        g = _gap_at(eta, deta, t0, u, modes, zeta, phi)
+        i = np.argmax((g > 0.0) & (u > u[np.argmin(g)]))          # the return, past the dip
+        if zeta == 0.0:       # 50 digits: the float64 closed form loses |b / omega^2| eps
+            root, rate = naive.naive_forced_root(eta, deta, modes.omega, phi, modes.b,
+                                                 OMEGA_F, t0, u[np.argmin(g)], s)
+            error, allowed = abs(Decimal(t - t0) - root), 8.0 * scale / abs(rate)
+        else:
+            root = brentq(lambda v: _gap_at(eta, deta, t0, np.array([v]), modes, zeta, phi)[0],
+                          u[i - 1], u[i], xtol=1e-300, rtol=4 * np.finfo(float).eps)
+            reference = 1e-15 * np.sum(np.abs(phi * modes.b)) / modes.omega.min() ** 2
+            error, allowed = abs((t - t0) - root), 8.0 * (scale + reference) / abs(phi @ db)
+        assert error <= allowed + 2e-16 * (t0 + 1.0), (trial, float(error), allowed)
+    assert tried >= 20 and found >= 0.7 * tried and few >= 0.5 * found, (tried, found, few, past)
 
 
 def _gap_derivatives(t0, eta, deta, omega, zeta, b, phi):

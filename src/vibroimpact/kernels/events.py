@@ -57,6 +57,9 @@ MAX_GRAZE_ITERATIONS = 40
 UNIT_ROUNDOFF = 2.0 ** -53
 BOUNCE_OVERSHOOT = 1.25
 """A bounce step aims this far past the return the parabola predicts (``bounce_step``)."""
+RETURN_NEWTON_STEPS = 3
+"""Newton steps on the quartic Taylor polynomial from the parabola's return
+(``predicted_return``)."""
 CUBIC_NEWTON_STEPS = 6
 CUBIC_GAIN = 0.5   # try the cubic bound where its curvature is below this fraction of M2
 APPROACH_OVERSHOOT = 1e-4
@@ -259,6 +262,27 @@ def bounce_step(t, g, dg, eta, deta, phi_i, flight, limit):
         return 0.0, ddg
     s = min(BOUNCE_OVERSHOOT * (-dg + math.sqrt(dg * dg - 2.0 * ddg * g)) / ddg, limit)
     return (s if ddg > gap_jerk_bound(eta, deta, phi_i, flight, s) * s else 0.0), ddg
+
+
+@inline_kernel
+def predicted_return(g, dg, g2, g3, g4, bandwidth):
+    """Where the quartic Taylor polynomial p of g at a bounce's start (g <= 0, g' < 0 < g'')
+    returns to the stop; returns (s, p'(s), miss), miss the estimated error of s: the next
+    Taylor term, taken as |g''''| bandwidth s^5 / 120, over p'(s).  s = 0 where the parabola
+    does not return or Newton (from the parabola's root) loses the slope."""
+    disc = dg * dg - 2.0 * g2 * g
+    if not (dg < 0.0 and g2 > 0.0 and disc >= 0.0):
+        return 0.0, 0.0, 0.0
+    s = (-dg + math.sqrt(disc)) / g2
+    slope = 0.0
+    for _ in range(RETURN_NEWTON_STEPS):
+        p = g + s * (dg + s * (0.5 * g2 + s * (g3 / 6.0 + s * g4 / 24.0)))
+        slope = dg + s * (g2 + s * (0.5 * g3 + s * g4 / 6.0))
+        if not slope > 0.0:
+            return 0.0, 0.0, 0.0
+        s -= p / slope
+    miss = abs(g4) * bandwidth * s ** 5 / (120.0 * slope)
+    return s, slope, miss
 
 
 @inline_kernel
