@@ -13,8 +13,8 @@ from ._jit import inline_kernel, kernel
 from .events import MAX_GRAZE_ITERATIONS, MAX_ROOT_ITERATIONS, newton_bisect_step, quadratic_step
 from .exact_state import CONTACT, EXIT, HELD, RELEASE, Contact, Held, Point, on_stop_state
 from .stiff_contact import stiff_step
-from .stick import (stick_force, stick_force_bound, stick_force_noise, stick_force_rates,
-                    stick_propagate)
+from .stick import (stick_band_bound, stick_force, stick_force_bound, stick_force_noise,
+                    stick_force_rates, stick_propagate)
 
 
 @inline_kernel
@@ -168,6 +168,11 @@ def _step_end(t_a, lam_a, dlam_a, h_prev, t_end, system, tol, z):
         lam_allow = tol.penetration * (abs(system.l0) + abs(system.beta) + 1.0)
         bound = stick_force_bound(z, system, horizon)
         h = quadratic_step(-lam_a, -dlam_a, bound, lam_allow, horizon)
+        if h < horizon:
+            # the modes that ring about the load bounded by their amplitude band: the same
+            # certificate, far longer steps while the load holds the beam
+            lam0, lam1, m2 = stick_band_bound(t_a, z, system, horizon, lam_a, dlam_a)
+            h = max(h, quadratic_step(-lam0, -lam1, m2, lam_allow, horizon))
         if lam_a > 0.0 and dlam_a < 0.0:
             # Step just past the tangent's root to bracket the release at once.  Past the
             # certified h, lam'' <= bound allows a hidden dip below zero of at most

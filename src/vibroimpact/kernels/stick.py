@@ -205,6 +205,61 @@ def stick_force_bound(z, system, horizon):
 
 
 @kernel
+def stick_band_bound(t, z, system, horizon, lam, dlam):
+    """(lam0, lam1, m2) with lam(t + u) >= lam0 + lam1 u - m2 u^2 / 2 over [0, horizon]:
+    the bound of ``stick_force_bound`` with each mode that rings about the load entered by
+    its amplitude band where that costs less than its Taylor terms.
+
+    y = z + g0/d is the steady forced response y_p = g1 (-d sin - Omega cos) / (d^2 + Omega^2)
+    (a sinusoid: its lam'' is at most Omega^2 |c| |y_p|) plus a free part y_h with
+    y_h' = d y_h, so Re(c y_h) >= -|c| |y_h(t)| e^{max(Re d, 0) H} over the step (Re d is
+    zero up to rounding, of either sign, in an undamped system, and negative with damping).
+    A held beam rings at its held frequencies about the load that holds it; bounded by their
+    curvature, those rings throttle the step to a fraction of their period, while their band
+    is only their amplitude.  Near resonance (|d^2 + Omega^2| < |d|^2 / 2) a mode keeps its
+    Taylor terms."""
+    d = system.d
+    g0 = system.g0
+    g1 = system.g1
+    c = system.c
+    consts = system.duhamel
+    w = system.forcing_omega
+    sin_t = math.sin(w * t)
+    cos_t = math.cos(w * t)
+    lam0 = lam
+    lam1 = dlam
+    m2 = abs(system.beta) * w * w
+    for k in range(d.shape[0]):
+        dk = d[k]
+        ad = abs(dk)
+        ck = abs(c[k])
+        y = z[k] + g0[k] * consts[0, k]         # consts[0] = 1/d
+        m2_taylor = ck * (ad * ad * (abs(y) + abs(g1[k]) * horizon) + ad * abs(g1[k])
+                          + abs(g1[k]) * w)
+        banded = dk != 0.0
+        y_p = 0.0 + 0.0j
+        y_p_size = 0.0
+        if banded and system.forced and g1[k] != 0.0:
+            den = dk * dk + w * w
+            banded = abs(den) >= 0.5 * ad * ad
+            if banded:
+                y_p = g1[k] * (-dk * sin_t - w * cos_t) / den
+                y_p_size = abs(g1[k]) * (ad + w) / abs(den)
+        if banded:
+            y_h = y - y_p
+            growth = math.exp(max(dk.real, 0.0) * horizon)
+            band = (c[k] * y_h).real + ck * abs(y_h) * growth   # the most y_h can lower lam
+            slope = (c[k] * dk * y_h).real
+            if band < abs(slope) * horizon + 0.5 * m2_taylor * horizon * horizon:
+                lam0 -= band
+                lam1 -= slope
+                m2 += w * w * ck * y_p_size
+                continue
+        m2 += m2_taylor
+    return lam0, lam1, m2
+
+
+@kernel
 def stick_soft_bounds(z, system, horizon):
     """(M2, M4) >= (|r''|, |r''''|) over [t, t + horizon] for the soft remainder r = lam minus
     the stiff mode's free oscillation (stiff_contact.py): every other mode and the stiff
