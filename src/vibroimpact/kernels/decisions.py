@@ -38,6 +38,20 @@ def holds_after_impact(restitution, v_minus, e_minus, curvature, unit_u, chatter
             or v_minus * v_minus <= 2.0 * curvature * penetration_tol)
 
 
+@inline_kernel
+def at_rest_on_stop(g, dg, ddg, phi_i, eta, deta):
+    """Whether a state is on the stop and at rest there to rounding (g and g' at their
+    rounding levels) with the force pushing it in (g'' > 0): as a held phase reports its
+    state (w = 1, w' = 0 up to a unit of g or g' either side), so a run started from it
+    begins with a contact at t0 and is held, as one exactly on the stop and moving in is."""
+    size = 0.0
+    speed = 0.0
+    for j in range(phi_i.shape[0]):
+        size += abs(phi_i[j] * eta[j])
+        speed += abs(phi_i[j] * deta[j])
+    return ddg > 0.0 and abs(g) <= GAP_NOISE * (1.0 + size) and abs(dg) <= GAP_NOISE * speed
+
+
 @kernel
 def accumulation_point(t, t1, t2, restitution):
     """Where impacts ... < t2 < t1 <= t accumulate; t if they do not look like they do.

@@ -45,7 +45,8 @@ from . import status as st
 from ._jit import inline_kernel, kernel
 from .audit import audit_tables, audit_to
 from .borrowed import borrowed
-from .decisions import decision_status, dot
+from .decisions import at_rest_on_stop, decision_status, dot
+from .events import gap_curvature
 from .exact_state import (CONTACT, DECISION, EVENT, FLIGHT, HELD, RELEASE, Audit, Bounces,
                           Buffers, Contact, Held, Point, on_stop_state)
 from .flight import FlightBase, flight_model, forcing_phase
@@ -99,6 +100,14 @@ def run_exact(modes, packed_held, packed_contact, stop, law, tol, quad, limits, 
     phase = np.int64(FLIGHT)
     t_event = t_start          # where the last phase ended (event, release, exit)
     y_event = 0.0              # the on-stop phase's force or penetration there
+    if packed_held is not None and at_rest_on_stop(
+            point.gap, point.rate, gap_curvature(t_start, buf.eta, buf.deta, flight, stop.phi),
+            stop.phi, buf.eta, buf.deta):
+        # resumed from a held state: the contact is now (flight_step's own first test, for
+        # a state a rounding unit below the stop or at rest on it)
+        buf.trial_eta[:] = buf.eta
+        buf.trial_deta[:] = buf.deta
+        phase = np.int64(EVENT)
     while True:
         if phase == FLIGHT or phase == HELD or phase == CONTACT:     # a step begins
             if not point.t < t_end:
