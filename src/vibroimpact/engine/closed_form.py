@@ -81,20 +81,40 @@ def driver_constants(model: Model, scene: Scene, audit: bool, audit_quadrature: 
     )
 
 
+_DRIVER = DirectCalls(run_exact)
+"""``run_exact`` called without numba's per-call dispatch: ``drive`` passes the state, the
+buffers and the sample times as the one type each it compiles for (writable, C-contiguous
+float64), so the constants' fingerprint is the key."""
+_LAST_CONSTANTS: list = [None]
+
+
+def _constants_of(model: Model, scene: Scene, audit: bool, audit_quadrature: bool):
+    """``driver_constants`` and their fingerprint, kept for the last Model and solver
+    settings asked for: a run repeated on one scene (``simulate`` in a loop, a benchmark)
+    builds them once."""
+    last = _LAST_CONSTANTS[0]
+    if (last is not None and last[0] is model and last[1] == scene.solver
+            and last[2] == (audit, audit_quadrature)):
+        return last[3], last[4]
+    constants = driver_constants(model, scene, audit, audit_quadrature)
+    key = fingerprint(constants)
+    _LAST_CONSTANTS[0] = (model, scene.solver, (audit, audit_quadrature), constants, key)
+    return constants, key
+
+
 def run_closed_form(model: Model, scene: Scene, t_end: float, *, eta=None, deta=None,
                     t_start=0.0, t_record=0.0, sample_times=None, max_impacts=None,
                     energy_audit=None, audit_quadrature=False) -> RunResult:
     """Run ``exact`` (or ``scan``) from (eta, deta) at t_start to t_end; see ``engine.run``
     (``audit_quadrature``: see ``driver_constants``)."""
     audit = scene.solver.energy_audit if energy_audit is None else bool(energy_audit)
-    constants = driver_constants(model, scene, audit, audit_quadrature)
+    constants, key = _constants_of(model, scene, audit, audit_quadrature)
 
     def call(e, d, t, times, samples, buf, stick_buf, impacts_left, steps_left, counters):
-        limits = Limits(t_start=float(t), t_end=float(t_end), t_record=float(t_record),
-                        max_impacts=int(impacts_left), max_steps=int(steps_left))
-        out = Output(sample_times=times, samples=samples, impacts=buf, sticks=stick_buf,
-                     counters=counters)
-        return run_exact(*constants, limits, out, e, d)
+        limits = Limits(float(t), float(t_end), float(t_record), int(impacts_left),
+                        int(steps_left))
+        out = Output(times, samples, buf, stick_buf, counters)
+        return _DRIVER.call(key, *constants, limits, out, e, d)
 
     return drive(model, scene, call, eta=eta, deta=deta, t_start=t_start,
                  sample_times=sample_times, max_impacts=max_impacts, audit=audit)

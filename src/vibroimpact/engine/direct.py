@@ -41,5 +41,7 @@ class DirectCalls:
             entry = self._dispatcher.get_overload(tuple(typeof(a) for a in args))
         except (KeyError, ValueError, TypeError):
             entry = self._dispatcher          # types numba converts on the way: dispatch
+        except AttributeError:
+            entry = self._dispatcher          # NUMBA_DISABLE_JIT: the Python function itself
         self._entries[key] = entry
         return result

@@ -51,7 +51,7 @@ class RunResult:
 SUMMED_COUNTERS = ("impacts", "steps", "rejected_steps", "root_iterations", "graze_iterations",
                    "energy_lost", "work_force", "energy_damped")
 """Kernel counters that add up over the resumed calls of one run."""
-_SUMMED = np.array([rec.COUNTER_NAMES.index(name) for name in SUMMED_COUNTERS])
+_SUMMED = tuple(rec.COUNTER_NAMES.index(name) for name in SUMMED_COUNTERS)
 _IMPACTS, _STEPS, _REJECTED = (SUMMED_COUNTERS.index(name)
                                for name in ("impacts", "steps", "rejected_steps"))
 _DEFAULTS = np.array(rec.COUNTER_DEFAULTS)
@@ -73,11 +73,13 @@ def drive(model: Model, scene: Scene, call, *, eta=None, deta=None, t_start=0.0,
     d = np.ascontiguousarray((model.deta0 if deta is None else deta)[act], dtype=np.float64)
     times = (_NO_SAMPLES if sample_times is None
              else np.ascontiguousarray(sample_times, dtype=np.float64))
+    if not times.flags.writeable:        # the one array type the kernels are compiled for
+        times = times.copy()
     samples = np.full((times.size, 2 * act.size), np.nan)
     max_impacts = solver.max_impacts if max_impacts is None else int(max_impacts)
     impacts, sticks = [], []
     counters = _DEFAULTS.copy()
-    totals = np.zeros(_SUMMED.size)
+    totals = [0.0] * len(_SUMMED)
     k = 0
     min_v = margin = math.inf
     t = float(t_start)
@@ -89,18 +91,19 @@ def drive(model: Model, scene: Scene, call, *, eta=None, deta=None, t_start=0.0,
         code = call(e, d, t, times[k:], samples[k:], buf, stick_buf,
                     max_impacts - int(totals[_IMPACTS]),
                     solver.max_steps - int(totals[_STEPS] + totals[_REJECTED]), counters)
-        impacts.append(buf[: int(counters[rec.RECORDED])].copy())
-        sticks.append(stick_buf[: int(counters[rec.STICKS])].copy())
-        totals += counters[_SUMMED]
-        k += int(counters[rec.SAMPLES])
-        min_v = min(min_v, counters[rec.MIN_IMPACT_VELOCITY])
-        margin = min(margin, counters[rec.GRAZING_MARGIN])
-        t = float(counters[rec.T_REACHED])
+        c = counters.tolist()        # Python floats: cheaper to read than numpy scalars
+        impacts.append(buf[: int(c[rec.RECORDED])].copy())
+        sticks.append(stick_buf[: int(c[rec.STICKS])].copy())
+        totals = [total + c[i] for total, i in zip(totals, _SUMMED)]
+        k += int(c[rec.SAMPLES])
+        min_v = min(min_v, c[rec.MIN_IMPACT_VELOCITY])
+        margin = min(margin, c[rec.GRAZING_MARGIN])
+        t = c[rec.T_REACHED]
         if code != st.CAPACITY:
             break
         capacity = min(4 * capacity, 1 << 24)
-    counts = dict(zip(SUMMED_COUNTERS, totals.tolist()), t_reached=t, min_impact_velocity=min_v,
-                  grazing_margin=margin, energy_stored=float(counters[rec.ENERGY_STORED]))
+    counts = dict(zip(SUMMED_COUNTERS, totals), t_reached=t, min_impact_velocity=min_v,
+                  grazing_margin=margin, energy_stored=c[rec.ENERGY_STORED])
     return run_result(model, int(code), counts, _joined(impacts), _joined(sticks), samples[:k],
                       e, d, audit)
 
