@@ -185,15 +185,16 @@ def test_bounce_step_is_convex_with_one_return(n, zeta):
 
 @pytest.mark.parametrize("n, zeta", [(4, 0.0), (4, 0.02), (8, 0.0)])
 def test_bounce_return_is_the_root_of_the_textbook_gap(n, zeta):
-    """The return of a certified bounce step located from its quartic prediction
-    (``flight_phase._bounce_return``), mostly in one or two evaluations: where it says found,
-    the time is the root of the textbook closed-form gap (in 50 digits undamped, brentq on
-    float64 damped) to the resolution of float64 g, its state on the safe side; where it says
-    the prediction was past the root, the gap there is inside the stop."""
+    """The return of a certified bounce step, from its quartic prediction
+    (``flight_phase._bounce_prediction``, where the step then ends) and the tangent bracket
+    there (``flight_phase._land_return``), mostly in one or two evaluations: where it is
+    found, the time is the root of the textbook closed-form gap (in 50 digits undamped, brentq
+    on float64 damped) to the resolution of float64 g, its state on the safe side; where the
+    predicted point is inside the stop, the textbook gap there is too."""
     from vibroimpact.kernels import flight_phase as fp
     from vibroimpact.kernels.decisions import dot
     from vibroimpact.kernels.events import bounce_step
-    from vibroimpact.kernels.flight import FlightBase, forcing_phase
+    from vibroimpact.kernels.flight import FlightBase, flight_state, forcing_phase
 
     rng = np.random.default_rng(30 + n)
     modes, flight, phi = _push_modes(n, zeta)
@@ -205,21 +206,27 @@ def test_bounce_return_is_the_root_of_the_textbook_gap(n, zeta):
         s, ddg = bounce_step(t0, g0, dg0, eta, deta, phi, flight, 1.0)
         if s == 0.0:
             continue
-        base = FlightBase(t0, forcing_phase(OMEGA_F, t0), eta, deta)
-        t, outcome, evaluations = fp._bounce_return(t0, g0, dg0, s, eta, deta, base, flight,
-                                                    phi, 1e-15, eb, db)
         scale = 1e-15 * (1.0 + np.sum(np.abs(phi * eta)))
         # bounces float64 resolves (higher than 1000 rounding units) should be located here;
         # shallower ones are left to the step's end, as every bounce was before
         tried += dg0 * dg0 / (2.0 * ddg) > 1e3 * scale
-        if outcome == fp.RETURN_PAST:
-            past += 1
-            assert _gap_at(eta, deta, t0, np.array([t - t0]), modes, zeta, phi)[0] > -scale
+        s_r = fp._bounce_prediction(t0, g0, dg0, s, eta, deta, phi, flight)
+        if s_r == 0.0:
             continue
+        base = FlightBase(t0, forcing_phase(OMEGA_F, t0), eta, deta)
+        t_b = t0 + s_r
+        flight_state(t_b - t0, base.phase, eta, deta, flight, eb, db)
+        g_b, dg_b = dot(phi, eb) - 1.0, dot(phi, db)
+        if g_b > 0.0:
+            past += 1
+            assert _gap_at(eta, deta, t0, np.array([t_b - t0]), modes, zeta, phi)[0] > -scale
+            continue
+        t, outcome, its = fp._land_return(t_b, g_b, dg_b, t0 + s, base, flight, phi, 1e-15,
+                                          eb, db)
         if outcome != fp.RETURN_FOUND:
             continue
         found += 1
-        few += evaluations <= 2
+        few += its <= 1                                  # with the step's end: two at most
         assert dot(phi, eb) - 1.0 <= 0.0            # never inside the stop (the kernels' g)
         u = np.linspace(0.0, s, 4001)
         g = _gap_at(eta, deta, t0, u, modes, zeta, phi)

@@ -100,13 +100,7 @@ def run_exact(modes, packed_held, packed_contact, stop, law, tol, quad, limits, 
     phase = np.int64(FLIGHT)
     t_event = t_start          # where the last phase ended (event, release, exit)
     y_event = 0.0              # the on-stop phase's force or penetration there
-    if packed_held is not None and at_rest_on_stop(
-            point.gap, point.rate, gap_curvature(t_start, buf.eta, buf.deta, flight, stop.phi),
-            stop.phi, buf.eta, buf.deta):
-        # resumed from a held state: the contact is now (flight_step's own first test, for
-        # a state a rounding unit below the stop or at rest on it)
-        buf.trial_eta[:] = buf.eta
-        buf.trial_deta[:] = buf.deta
+    if packed_held is not None and _starts_on_stop(t_start, point, flight, stop, buf):
         phase = np.int64(EVENT)
     while True:
         if phase == FLIGHT or phase == HELD or phase == CONTACT:     # a step begins
@@ -202,6 +196,23 @@ def run_exact(modes, packed_held, packed_contact, stop, law, tol, quad, limits, 
     counters[rec.ENERGY_DAMPED] = audit.damped
     counters[rec.ENERGY_STORED] = stored
     return status
+
+
+@kernel
+def _starts_on_stop(t, point, flight, stop, buf):
+    """Whether a run from ``point`` begins with a contact: resumed from a held state, on the
+    stop and at rest to rounding (``decisions.at_rest_on_stop``), as flight_step's first test
+    says of a state exactly on it and moving in; the event state (buf.trial_eta,
+    buf.trial_deta) is then the point's.  (A compiled call: inlined, these few lines cost
+    the driver ~4 s of compile time.)"""
+    if not at_rest_on_stop(point.gap, point.rate,
+                           gap_curvature(t, buf.eta, buf.deta, flight, stop.phi), stop.phi,
+                           buf.eta, buf.deta):
+        return False
+    for j in range(buf.eta.shape[0]):
+        buf.trial_eta[j] = buf.eta[j]
+        buf.trial_deta[j] = buf.deta[j]
+    return True
 
 
 @inline_kernel

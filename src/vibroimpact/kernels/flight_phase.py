@@ -81,23 +81,27 @@ def flight_step(flight, stop, law, tol, t_end, buf, counters, base, point):
     t_b = t_end if h >= t_end - t_a else t_a + h
     if t_b <= t_a:
         t_b = np.nextafter(t_a, math.inf)
-    outcome = RETURN_NONE
+    t_convex = t_b
+    predicted = False
     if bounce:
-        t_r, outcome, its = _bounce_return(t_a, g_a, dg_a, t_b - t_a, buf.eta, buf.deta, base,
-                                           flight, stop.phi, tol.time_rtol, eb, db)
+        # end the bounce step where its return is predicted, a hair short of it
+        s_r = _bounce_prediction(t_a, g_a, dg_a, t_b - t_a, buf.eta, buf.deta, stop.phi, flight)
+        if s_r > 0.0:
+            t_b = t_a + s_r
+            predicted = True
+    flight_state(t_b - base.t, base.phase, base.eta, base.deta, flight, eb, db)
+    g_b = dot(stop.phi, eb) - 1.0
+    dg_b = dot(stop.phi, db)
+    if not (math.isfinite(g_b) and math.isfinite(dg_b)):
+        return point, t_a, FLIGHT, st.NONFINITE
+    if predicted:
+        t_r, outcome, its = _land_return(t_b, g_b, dg_b, t_convex, base, flight, stop.phi,
+                                         tol.time_rtol, eb, db)
         counters[rec.ROOT_ITERATIONS] += its
         if outcome == RETURN_FOUND:
             return point, t_r, EVENT, st.OK
         if outcome == RETURN_FAILED:
             return point, t_a, FLIGHT, st.ROOT_FAILED
-        if outcome == RETURN_PAST:
-            t_b = t_r            # a shorter bounce step, its end already evaluated
-    if outcome != RETURN_PAST:
-        flight_state(t_b - base.t, base.phase, base.eta, base.deta, flight, eb, db)
-    g_b = dot(stop.phi, eb) - 1.0
-    dg_b = dot(stop.phi, db)
-    if not (math.isfinite(g_b) and math.isfinite(dg_b)):
-        return point, t_a, FLIGHT, st.NONFINITE
     noise_b = gap_noise(stop.phi, eb)
     if g_b <= 0.0 or (point.leaving and g_b <= noise_b):
         margin = counters[rec.GRAZING_MARGIN]
@@ -177,65 +181,57 @@ def _bounce_bracket(t_a, t_b, base, flight, stop, buf):
     return t_m, g_m, guess, g_m < -gap_noise(stop.phi, eta)
 
 
-RETURN_NONE = 0      # no prediction to try: the caller takes the whole bounce step
+RETURN_NONE = 0      # not landed: the caller goes on as for any bounce step's end
 RETURN_FOUND = 1     # the return located, its state in (eb, db)
-RETURN_PAST = 2      # the predicted point is inside the stop: a shorter bounce step ends there
-RETURN_FAILED = 3    # the root search did not converge
+RETURN_FAILED = 2    # the root search did not converge
 
 
 @kernel
-def _bounce_return(t_a, g_a, dg_a, s_convex, eta, deta, base, flight, phi, time_rtol, eb, db):
-    """A bounce's return located from its prediction; returns (t, outcome, evaluations).
-
-    Over the bounce step [t_a, t_a + s_convex] g is convex (``bounce_step``).  The state is
-    evaluated, into (eb, db), where the quartic Taylor polynomial of g at t_a returns to the
-    stop (``predicted_return``), moved to the safe side by twice its estimated error or two
-    rounding units of g.  Inside the stop, that point ends a shorter bounce step
-    (RETURN_PAST).  Off it and rising, it lies between the minimum and the return, and g
-    lies above its tangent there, so the root is bracketed by the point and the tangent's
-    root if that is inside the convex step: Newton from the point ends the search, mostly at
-    once (``bracket_step``), with that bracket's far end never evaluated.  An accumulating
-    bounce then costs one or two evaluations instead of the step's end, a point inside it and
-    the search.  RETURN_NONE where the prediction is not usable, or the end of the step
-    would be within a few rounding units of the stop (whether that is a return is decided
-    on the step's end, as for every bounce).
-    """
+def _bounce_prediction(t_a, g_a, dg_a, s_convex, eta, deta, phi, flight):
+    """Where a certified bounce step [t_a, t_a + s_convex] (g convex over it,
+    ``bounce_step``) should end instead: at the return that the quartic Taylor polynomial of g
+    at t_a predicts (``predicted_return``), moved to the safe side by twice its estimated
+    error or two rounding units of g; 0 where the prediction is not usable, or where the end
+    of the whole step would be within a few rounding units of the stop (whether that is a
+    return is decided on the step's end, as for every bounce)."""
     g2, g3, g4 = gap_derivatives(t_a, eta, deta, flight, phi)
     s, slope, miss = predicted_return(g_a, dg_a, g2, g3, g4, flight.bandwidth)
-    noise_a = gap_noise(phi, eta)
+    noise = gap_noise(phi, eta)
     u = s_convex
     g_end = g_a + u * (dg_a + u * (0.5 * g2 + u * (g3 / 6.0 + u * g4 / 24.0)))
-    if not (0.0 < s < s_convex and g_end > 4.0 * noise_a):
-        return t_a, RETURN_NONE, 0
-    unit = noise_a * (UNIT_ROUNDOFF / GAP_NOISE)
-    t_g = t_a + (s - 2.0 * max(miss, unit / slope))
-    if not t_g > t_a:
-        return t_a, RETURN_NONE, 0
-    flight_state(t_g - base.t, base.phase, base.eta, base.deta, flight, eb, db)
-    g = dot(phi, eb) - 1.0
-    dg = dot(phi, db)
-    if not (math.isfinite(g) and math.isfinite(dg)):
-        return t_a, RETURN_NONE, 1
-    if g > 0.0:
-        return t_g, RETURN_PAST, 1
-    newton = -g / dg if dg > 0.0 else math.inf
-    t_convex = t_a + s_convex
-    if not t_g + newton <= t_convex:
-        return t_a, RETURN_NONE, 1
-    t_hi = min(t_g + 2.0 * newton, t_convex)
-    xtol = time_rtol * (abs(t_g) + flight.time_scale)
-    _, _, x, done, _ = bracket_step(t_g, g, dg, t_g, t_hi, gap_noise(phi, eb), xtol, 0)
-    if done or not t_g < x < t_hi:
-        return t_g, RETURN_FOUND, 1
-    # further off than a few rounding units (a larger bounce, predicted less well): the root
-    # to fourth order from the point, so that the search is mostly done at its first point
-    ddg, d3g, _ = gap_derivatives(t_g, eb, db, flight, phi)
-    estimate = safe_root_estimate3(t_g, g, dg, ddg, d3g)
-    if t_g < estimate < t_hi:
+    if not (0.0 < s < s_convex and g_end > 4.0 * noise):
+        return 0.0
+    s_safe = s - 2.0 * max(miss, noise * (UNIT_ROUNDOFF / GAP_NOISE) / slope)
+    return s_safe if s_safe > 0.0 else 0.0
+
+
+@kernel
+def _land_return(t_b, g_b, dg_b, t_convex, base, flight, phi, time_rtol, eb, db):
+    """The return of a bounce from the predicted point t_b (state in (eb, db)) off the stop;
+    returns (t, outcome, evaluations).
+
+    Rising there (g' > 0), t_b lies between the bounce's dip and its return, and on the
+    convex step g lies above its tangent, so the root is between t_b and the tangent's root,
+    if that is inside the step: the bracket's far end, never evaluated.  Newton from t_b ends
+    the search, mostly at once (``bracket_step``), else from a fourth-order estimate
+    (``refine_gap_root``): an accumulating bounce costs one or two evaluations instead of the
+    step's end, a point inside it and the search.  (Both this and ``_bounce_prediction`` are
+    compiled calls: inlined into the driver they cost it ~10 s of compile time.)
+    """
+    if not (g_b <= 0.0 and dg_b > 0.0 and t_b - g_b / dg_b <= t_convex):
+        return t_b, RETURN_NONE, 0
+    t_hi = min(t_b - 2.0 * g_b / dg_b, t_convex)
+    xtol = time_rtol * (abs(t_b) + flight.time_scale)
+    _, _, x, done, _ = bracket_step(t_b, g_b, dg_b, t_b, t_hi, gap_noise(phi, eb), xtol, 0)
+    if done or not t_b < x < t_hi:
+        return t_b, RETURN_FOUND, 0
+    ddg, d3g, _ = gap_derivatives(t_b, eb, db, flight, phi)
+    estimate = safe_root_estimate3(t_b, g_b, dg_b, ddg, d3g)
+    if t_b < estimate < t_hi:
         x = estimate
-    t_star, ok, its = refine_gap_root(t_g, t_hi, g, -g, x, base, flight, phi, time_rtol,
+    t_star, ok, its = refine_gap_root(t_b, t_hi, g_b, -g_b, x, base, flight, phi, time_rtol,
                                       flight.time_scale, eb, db)
-    return t_star, (RETURN_FOUND if ok else RETURN_FAILED), 1 + its
+    return t_star, (RETURN_FOUND if ok else RETURN_FAILED), its
 
 
 @inline_kernel
