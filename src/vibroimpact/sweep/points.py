@@ -351,8 +351,7 @@ def warm_kernels(spec: BifurcationSpec) -> None:
     kernels too when the sweep computes stability -- on a cold cache in a second process
     while the driver compiles here (``compile_alongside``); then they load from the cache."""
     scene = point_scene(spec, 0)
-    tangents = (compile_alongside(_warm_stability, (scene,), "the stability kernels",
-                                  trigger="vibroimpact.kernels.exact")
+    tangents = (compile_alongside(_warm_stability, (scene,), "the stability kernels")
                 if spec.stability else contextlib.nullcontext())
     with tangents:
         compile_kernels(scene)
