@@ -161,3 +161,26 @@ def test_a_log_file_gets_the_notice_once_without_redraws():
     text = log.getvalue()
     assert text == ("vibroimpact: compiling the things ...\n"
                     "vibroimpact: compiled the things in 1.5 s\n")     # two plain lines, no redraw
+
+
+def test_alongside_starts_a_second_process_on_a_compile_only(tmp_path, caplog):
+    """``compile_alongside`` runs its task in another process when the block compiles (an
+    uncached probe here), says so once, and waits for it; a block that compiles nothing
+    starts nothing."""
+    import numba
+
+    from vibroimpact.compiling import compile_alongside
+
+    quiet, done = tmp_path / "quiet.txt", tmp_path / "done.txt"
+    with compile_alongside(quiet.write_text, ("ran",), "the probe's twin"):
+        sum(range(10))
+    assert not quiet.exists()
+    space = {"__name__": "vibroimpact.kernels.probe"}
+    exec("def twin(x):\n    return x * 2.0\n", space)
+    with caplog.at_level(logging.WARNING, logger="vibroimpact.compiling"):
+        with compile_alongside(done.write_text, ("ran",), "the probe's twin"):
+            assert numba.njit(space["twin"])(2.0) == 4.0
+            numba.njit(space["twin"])(3.0)               # a second compile: no second process
+    assert done.read_text() == "ran"                     # written by the other process, waited for
+    said = [r.getMessage() for r in caplog.records if getattr(r, "compile", "") == "alongside"]
+    assert said == ["compiling the probe's twin alongside, in a second process"]

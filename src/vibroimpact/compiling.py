@@ -14,11 +14,18 @@ The notice is a log record on the ``vibroimpact.compiling`` logger (a child of
 warning of a one-off delay, not noise.  ``INFO`` when it ends, with the seconds it took.
 The command line shows both through ``show_on_stderr``: a spinner with the elapsed seconds
 while the compile runs, then one line.
+
+``compile_alongside`` uses the same event to compile a second kernel family in a second
+process while the first compiles, on a cold cache only (a sweep with stability: the exact
+driver and the tangent kernels at once, on two cores).
 """
 
 from __future__ import annotations
 
+import contextlib
 import logging
+import pickle
+import subprocess
 import sys
 import threading
 import time
@@ -111,6 +118,8 @@ class Spinner(logging.Handler):
             self._start(record.getMessage())
         elif stage == "end":
             self._finish(record.getMessage())
+        elif stage == "alongside":           # a line above the running compile's spinner
+            tqdm.write(f"vibroimpact: {record.getMessage()}", file=self.stream or sys.stderr)
 
     def _start(self, message):
         self._finish(None)
@@ -149,3 +158,52 @@ def show_on_stderr(enabled: bool) -> None:
             logger.removeHandler(handler)
     logger.addHandler(Spinner() if enabled else logging.NullHandler())
     logger.setLevel(logging.INFO)
+
+
+class _Alongside(event.Listener):
+    """Starts ``task(*args)`` in a second Python process at the first compile it hears of (a
+    cold cache), once; ``join`` waits for it."""
+
+    def __init__(self, task, args, what):
+        self.task = task
+        self.args = args
+        self.what = what
+        self.process = None
+
+    def on_start(self, ev):
+        if self.process is not None:
+            return
+        logger.warning("compiling %s alongside, in a second process", self.what,
+                       extra={"compile": "alongside"})
+        self.process = subprocess.Popen(
+            [sys.executable, "-c", "import pickle, sys; f, a = pickle.load(sys.stdin.buffer); f(*a)"],
+            stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        try:
+            self.process.stdin.write(pickle.dumps((self.task, self.args)))
+            self.process.stdin.close()
+        except OSError:           # it died at once: the caller compiles that work itself
+            pass
+
+    def on_end(self, ev):
+        pass
+
+    def join(self):
+        if self.process is not None:
+            self.process.wait()
+
+
+@contextlib.contextmanager
+def compile_alongside(task, args, what):
+    """While the block runs, if it compiles anything (numba found no cached code), run
+    ``task(*args)`` (a module-level function, its arguments picklable) in a second Python
+    process, so that two kernel families compile on two cores at once; the block's end waits
+    for it.  Numba writes its cache files whole (a temporary file, then a rename), so what
+    both compile is cached once either way.  With a warm cache nothing is started, and if the
+    second process fails, the caller's own later call of the same work compiles it."""
+    listener = _Alongside(task, args, what)
+    event.register("numba:compile", listener)
+    try:
+        yield
+    finally:
+        event.unregister("numba:compile", listener)
+        listener.join()

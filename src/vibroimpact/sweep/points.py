@@ -3,6 +3,7 @@ period and the orbit it settled on; a chunk of points (chained for continuation)
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import math
 import time
@@ -10,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..compiling import compile_alongside
 from ..engine import PointModels, compile_kernels, prepare
 from ..engine import run as run_model
 from ..engine import stability as stab
@@ -346,9 +348,18 @@ def _warm_reduction() -> None:
 def warm_kernels(spec: BifurcationSpec) -> None:
     """Compile (or load) the kernels once in the parent before workers start (the first
     point's scene stands for all: a sweep changes values, not the method), the tangent
-    kernels too when the sweep computes stability."""
+    kernels too when the sweep computes stability -- on a cold cache in a second process
+    while the driver compiles here (``compile_alongside``); then they load from the cache."""
     scene = point_scene(spec, 0)
-    compile_kernels(scene)
-    _warm_reduction()
+    tangents = (compile_alongside(_warm_stability, (scene,), "the stability kernels")
+                if spec.stability else contextlib.nullcontext())
+    with tangents:
+        compile_kernels(scene)
+        _warm_reduction()
     if spec.stability:
-        stab.compile_kernels(prepare(scene), scene)
+        _warm_stability(scene)
+
+
+def _warm_stability(scene: Scene) -> None:
+    """Compile (or load) the tangent kernels for the scene (``stability.compile_kernels``)."""
+    stab.compile_kernels(prepare(scene), scene)
