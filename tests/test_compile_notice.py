@@ -164,21 +164,25 @@ def test_a_log_file_gets_the_notice_once_without_redraws():
 
 
 def test_alongside_starts_a_second_process_on_a_compile_only(tmp_path, caplog):
-    """``compile_alongside`` runs its task in another process when the block compiles (an
-    uncached probe here), says so once, and waits for it; a block that compiles nothing
-    starts nothing."""
+    """``compile_alongside`` runs its task in another process when the block compiles a
+    function of the trigger's modules (an uncached probe here), says so once, and waits for
+    it; a block that compiles nothing, or only other modules' functions, starts nothing."""
     import numba
 
     from vibroimpact.compiling import compile_alongside
 
     quiet, done = tmp_path / "quiet.txt", tmp_path / "done.txt"
-    with compile_alongside(quiet.write_text, ("ran",), "the probe's twin"):
-        sum(range(10))
-    assert not quiet.exists()
     space = {"__name__": "vibroimpact.kernels.probe"}
     exec("def twin(x):\n    return x * 2.0\n", space)
+    with compile_alongside(quiet.write_text, ("ran",), "the probe's twin"):
+        sum(range(10))
+    with compile_alongside(quiet.write_text, ("ran",), "the probe's twin",
+                           trigger="vibroimpact.kernels.exact"):
+        numba.njit(space["twin"])(1.0)              # a compile, but not of the trigger's
+    assert not quiet.exists()
     with caplog.at_level(logging.WARNING, logger="vibroimpact.compiling"):
-        with compile_alongside(done.write_text, ("ran",), "the probe's twin"):
+        with compile_alongside(done.write_text, ("ran",), "the probe's twin",
+                               trigger="vibroimpact.kernels.probe"):
             assert numba.njit(space["twin"])(2.0) == 4.0
             numba.njit(space["twin"])(3.0)               # a second compile: no second process
     assert done.read_text() == "ran"                     # written by the other process, waited for

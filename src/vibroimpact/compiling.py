@@ -161,17 +161,19 @@ def show_on_stderr(enabled: bool) -> None:
 
 
 class _Alongside(event.Listener):
-    """Starts ``task(*args)`` in a second Python process at the first compile it hears of (a
-    cold cache), once; ``join`` waits for it."""
+    """Starts ``task(*args)`` in a second Python process at the first compile it hears of a
+    function of a module named ``trigger...`` (a cold cache), once; ``join`` waits for it."""
 
-    def __init__(self, task, args, what):
+    def __init__(self, task, args, what, trigger):
         self.task = task
         self.args = args
         self.what = what
+        self.trigger = trigger
         self.process = None
 
     def on_start(self, ev):
-        if self.process is not None:
+        if (self.process is not None
+                or not ev.data["dispatcher"].py_func.__module__.startswith(self.trigger)):
             return
         logger.warning("compiling %s alongside, in a second process", self.what,
                        extra={"compile": "alongside"})
@@ -193,14 +195,14 @@ class _Alongside(event.Listener):
 
 
 @contextlib.contextmanager
-def compile_alongside(task, args, what):
-    """While the block runs, if it compiles anything (numba found no cached code), run
-    ``task(*args)`` (a module-level function, its arguments picklable) in a second Python
-    process, so that two kernel families compile on two cores at once; the block's end waits
-    for it.  Numba writes its cache files whole (a temporary file, then a rename), so what
+def compile_alongside(task, args, what, trigger="vibroimpact."):
+    """While the block runs, if it compiles a function of a module named ``trigger...``
+    (numba found no cached code for it), run ``task(*args)`` (a module-level function, its
+    arguments picklable) in a second Python process, so that two kernel families compile on
+    two cores at once; the block's end waits for it.  Numba writes its cache files whole (a temporary file, then a rename), so what
     both compile is cached once either way.  With a warm cache nothing is started, and if the
     second process fails, the caller's own later call of the same work compiles it."""
-    listener = _Alongside(task, args, what)
+    listener = _Alongside(task, args, what, trigger)
     event.register("numba:compile", listener)
     try:
         yield

@@ -351,7 +351,8 @@ def warm_kernels(spec: BifurcationSpec) -> None:
     kernels too when the sweep computes stability -- on a cold cache in a second process
     while the driver compiles here (``compile_alongside``); then they load from the cache."""
     scene = point_scene(spec, 0)
-    tangents = (compile_alongside(_warm_stability, (scene,), "the stability kernels")
+    tangents = (compile_alongside(_warm_stability, (scene,), "the stability kernels",
+                                  trigger="vibroimpact.kernels.exact")
                 if spec.stability else contextlib.nullcontext())
     with tangents:
         compile_kernels(scene)
