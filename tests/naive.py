@@ -579,16 +579,7 @@ def naive_free_root(eta0, deta0, omega, phi_i, lo, hi, digits=50):
                 rate += pj * (dj * c - ej * wj * s)
             return total, rate
 
-        a, b = Decimal(float(lo)), Decimal(float(hi))
-        if not (gap(a)[0] < 0 < gap(b)[0]):
-            raise ValueError("naive_free_root: [lo, hi] does not bracket an upward crossing")
-        while b - a > Decimal(10) ** (-digits):
-            mid = (a + b) / 2
-            if gap(mid)[0] < 0:
-                a = mid
-            else:
-                b = mid
-        return a, float(gap(a)[1])
+        return _decimal_upward_root(gap, lo, hi, digits, "naive_free_root")
 
 
 def naive_forced_root(eta0, deta0, omega, phi_i, b, Omega, t0, lo, hi, digits=50):
@@ -620,16 +611,24 @@ def naive_forced_root(eta0, deta0, omega, phi_i, b, Omega, t0, lo, hi, digits=50
                 rate += pj * (d * c - e * wj * s + amp * w_f * c_f)
             return total, rate
 
-        a, b_ = Decimal(float(lo)), Decimal(float(hi))
-        if not (gap(a)[0] < 0 < gap(b_)[0]):
-            raise ValueError("naive_forced_root: [lo, hi] does not bracket an upward crossing")
-        while b_ - a > Decimal(10) ** (-digits):
-            mid = (a + b_) / 2
-            if gap(mid)[0] < 0:
-                a = mid
-            else:
-                b_ = mid
-        return a, float(gap(a)[1])
+        return _decimal_upward_root(gap, lo, hi, digits, "naive_forced_root")
+
+
+def _decimal_upward_root(gap, lo, hi, digits, name):
+    """Bisection in Decimal of gap(t) -> (g, g') on [lo, hi] (g(lo) < 0 < g(hi)) to
+    ``digits`` digits, inside the caller's context; returns (root, g' there)."""
+    from decimal import Decimal
+
+    a, b = Decimal(float(lo)), Decimal(float(hi))
+    if not (gap(a)[0] < 0 < gap(b)[0]):
+        raise ValueError(f"{name}: [lo, hi] does not bracket an upward crossing")
+    while b - a > Decimal(10) ** (-digits):
+        mid = (a + b) / 2
+        if gap(mid)[0] < 0:
+            a = mid
+        else:
+            b = mid
+    return a, float(gap(a)[1])
 
 
 def assert_contacts_match(ds, contacts, t_end, time_tol, velocity_atol, depth_rtol,
