@@ -231,9 +231,9 @@ def test_bounce_return_is_the_root_of_the_textbook_gap(n, zeta):
         u = np.linspace(0.0, s, 4001)
         g = _gap_at(eta, deta, t0, u, modes, zeta, phi)
         i = np.argmax((g > 0.0) & (u > u[np.argmin(g)]))          # the return, past the dip
-        if zeta == 0.0:       # 50 digits: the float64 closed form loses |b / omega^2| eps
+        if zeta == 0.0:       # 30 digits: the float64 closed form loses |b / omega^2| eps
             root, rate = naive.naive_forced_root(eta, deta, modes.omega, phi, modes.b,
-                                                 OMEGA_F, t0, u[np.argmin(g)], s)
+                                                 OMEGA_F, t0, u[np.argmin(g)], s, digits=30)
             error, allowed = abs(Decimal(t - t0) - root), 8.0 * scale / abs(rate)
         else:
             root = brentq(lambda v: _gap_at(eta, deta, t0, np.array([v]), modes, zeta, phi)[0],
